@@ -1,0 +1,1 @@
+"""crowdnav: SICNav crowd navigation (planner, simulator, baselines, experiments)."""

@@ -1,0 +1,1 @@
+"""bilevel: bilevel optimisation with convex lower levels, on CasADi."""
