@@ -1,0 +1,24 @@
+"""ORCA: exact RVO2-equivalent velocities, the paper's relaxed ORCA, symbolic geometry.
+
+- :func:`compute_velocities` — exact ORCA (RVO2 2.0.3) for all agents at once; used by the
+  simulated humans and the ORCA robot.
+- :func:`relaxed_velocities` — the relaxed-ORCA QCQP (one shared slack with penalty M),
+  returning velocities, slacks and multipliers; used by the planner's predictions and its
+  warm start.
+- :mod:`crowdnav.orca.symbolic` — the same half-plane maps as CasADi expressions.
+"""
+
+from .exact import OrcaLines, compute_velocities, compute_velocities_detailed, orca_lines
+from .geometry import RVO_EPSILON, lines_to_halfplanes
+from .obstacles import ObstacleSet, build_obstacles
+
+__all__ = [
+    "RVO_EPSILON",
+    "ObstacleSet",
+    "OrcaLines",
+    "build_obstacles",
+    "compute_velocities",
+    "compute_velocities_detailed",
+    "lines_to_halfplanes",
+    "orca_lines",
+]

@@ -1,0 +1,349 @@
+"""Static obstacles: RVO2's vertex representation and its obstacle ORCA lines.
+
+An obstacle is a ``(k, 2)`` vertex array: ``k = 2`` is a line segment (both vertices
+convex, as RVO2 assumes for two-vertex obstacles), ``k >= 3`` a polygon given
+counter-clockwise (agents outside). Every vertex ``v`` starts the edge ``v -> next[v]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ._jit import jit
+from .geometry import RVO_EPSILON, RVO_INFTY, det2
+
+
+@dataclass(frozen=True)
+class ObstacleSet:
+    """All obstacle vertices of a scene in RVO2's linked-vertex form.
+
+    points (V, 2), unit_dirs (V, 2) unit vector to the next vertex, convex (V,) bool,
+    next_index / prev_index (V,) int64: neighbours within the same obstacle.
+    """
+
+    points: np.ndarray
+    unit_dirs: np.ndarray
+    convex: np.ndarray
+    next_index: np.ndarray
+    prev_index: np.ndarray
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.points.shape[0])
+
+
+def _left_of(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """RVO2's ``leftOf``: > 0 when ``c`` lies left of the directed line ``a -> b``."""
+    return float((a[0] - c[0]) * (b[1] - a[1]) - (a[1] - c[1]) * (b[0] - a[0]))
+
+
+def build_obstacles(obstacles: Sequence[np.ndarray] | None) -> ObstacleSet:
+    """Validate obstacle vertex arrays and link them as RVO2's ``addObstacle`` does.
+
+    Raises ValueError naming ``obstacles[i]`` for a bad shape, a non-finite vertex or a
+    zero-length edge.
+    """
+    pts: list[np.ndarray] = []
+    units: list[np.ndarray] = []
+    convex: list[bool] = []
+    nxt: list[int] = []
+    prv: list[int] = []
+    for i, obstacle in enumerate(obstacles or []):
+        verts = np.asarray(obstacle, dtype=np.float64)
+        if verts.ndim != 2 or verts.shape[1] != 2 or verts.shape[0] < 2:
+            raise ValueError(
+                f"obstacles[{i}] must be a (k, 2) vertex array with k >= 2, got shape {verts.shape}"
+            )
+        if not np.all(np.isfinite(verts)):
+            raise ValueError(f"obstacles[{i}] has non-finite vertices: {verts.tolist()}")
+        k = verts.shape[0]
+        base = len(pts)
+        for j in range(k):
+            a = verts[j]
+            b = verts[(j + 1) % k]
+            edge = b - a
+            length = math.hypot(edge[0], edge[1])
+            if length == 0.0:
+                raise ValueError(
+                    f"obstacles[{i}] has a zero-length edge at vertex {j}: {a.tolist()}"
+                )
+            pts.append(a)
+            units.append(edge / length)
+            if k == 2:
+                convex.append(True)
+            else:
+                convex.append(_left_of(verts[(j - 1) % k], a, verts[(j + 1) % k]) >= 0.0)
+            nxt.append(base + (j + 1) % k)
+            prv.append(base + (j - 1) % k)
+    if not pts:
+        empty2 = np.zeros((0, 2))
+        empty_i = np.zeros(0, dtype=np.int64)
+        return ObstacleSet(empty2, empty2.copy(), np.zeros(0, dtype=np.bool_), empty_i, empty_i)
+    return ObstacleSet(
+        np.array(pts, dtype=np.float64),
+        np.array(units, dtype=np.float64),
+        np.array(convex, dtype=np.bool_),
+        np.array(nxt, dtype=np.int64),
+        np.array(prv, dtype=np.int64),
+    )
+
+
+@jit
+def dist_sq_point_segment(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
+    """Squared distance from point ``c`` to the segment ``a b``."""
+    abx = bx - ax
+    aby = by - ay
+    r = ((cx - ax) * abx + (cy - ay) * aby) / (abx * abx + aby * aby)
+    if r < 0.0:
+        return (cx - ax) ** 2 + (cy - ay) ** 2
+    if r > 1.0:
+        return (cx - bx) ** 2 + (cy - by) ** 2
+    return (cx - (ax + r * abx)) ** 2 + (cy - (ay + r * aby)) ** 2
+
+
+@jit
+def obstacle_neighbours(
+    px: float,
+    py: float,
+    range_sq: float,
+    points: np.ndarray,
+    next_index: np.ndarray,
+    out_index: np.ndarray,
+    out_dist: np.ndarray,
+) -> int:
+    """Edges an agent at ``p`` must consider, nearest first; returns their count.
+
+    As RVO2's obstacle query: an edge counts when the agent is strictly on its right
+    (outside) side and the squared distance to the segment is below ``range_sq``.
+    """
+    count = 0
+    for v in range(points.shape[0]):
+        w = next_index[v]
+        ax = points[v, 0]
+        ay = points[v, 1]
+        bx = points[w, 0]
+        by = points[w, 1]
+        left = (ax - px) * (by - ay) - (ay - py) * (bx - ax)
+        if left >= 0.0:
+            continue
+        d = dist_sq_point_segment(ax, ay, bx, by, px, py)
+        if d < range_sq:
+            k = count
+            count += 1
+            while k != 0 and d < out_dist[k - 1]:
+                out_dist[k] = out_dist[k - 1]
+                out_index[k] = out_index[k - 1]
+                k -= 1
+            out_dist[k] = d
+            out_index[k] = v
+    return count
+
+
+@jit
+def _push(out_pts: np.ndarray, out_dirs: np.ndarray, count: int,
+          qx: float, qy: float, dx: float, dy: float) -> int:
+    out_pts[count, 0] = qx
+    out_pts[count, 1] = qy
+    out_dirs[count, 0] = dx
+    out_dirs[count, 1] = dy
+    return count + 1
+
+
+@jit
+def obstacle_lines(
+    px: float,
+    py: float,
+    vx: float,
+    vy: float,
+    radius: float,
+    inv_tau: float,
+    neighbours: np.ndarray,
+    n_neighbours: int,
+    points: np.ndarray,
+    unit_dirs: np.ndarray,
+    convex: np.ndarray,
+    next_index: np.ndarray,
+    prev_index: np.ndarray,
+    out_pts: np.ndarray,
+    out_dirs: np.ndarray,
+) -> int:
+    """Obstacle ORCA lines of one agent (RVO2's obstacle procedure); returns their count.
+
+    Edges are visited nearest first; an edge whose truncated velocity obstacle is already
+    excluded by earlier lines is skipped. Cases: collision with a vertex or with the
+    segment (line through the origin), oblique view (both legs from one vertex), legs,
+    foreign legs (a leg that would point into the neighbouring edge is replaced by that
+    edge and no line is added when the velocity projects on it), cut-off circles and the
+    cut-off line.
+    """
+    count = 0
+    r_sq = radius * radius
+    for k in range(n_neighbours):
+        o1 = neighbours[k]
+        o2 = next_index[o1]
+        r1x = points[o1, 0] - px
+        r1y = points[o1, 1] - py
+        r2x = points[o2, 0] - px
+        r2y = points[o2, 1] - py
+
+        covered = False
+        for j in range(count):
+            lpx = out_pts[j, 0]
+            lpy = out_pts[j, 1]
+            ldx = out_dirs[j, 0]
+            ldy = out_dirs[j, 1]
+            c1 = det2(inv_tau * r1x - lpx, inv_tau * r1y - lpy, ldx, ldy) - inv_tau * radius
+            c2 = det2(inv_tau * r2x - lpx, inv_tau * r2y - lpy, ldx, ldy) - inv_tau * radius
+            if c1 >= -RVO_EPSILON and c2 >= -RVO_EPSILON:
+                covered = True
+                break
+        if covered:
+            continue
+
+        dist_sq1 = r1x * r1x + r1y * r1y
+        dist_sq2 = r2x * r2x + r2y * r2y
+        ovx = points[o2, 0] - points[o1, 0]
+        ovy = points[o2, 1] - points[o1, 1]
+        s = (-r1x * ovx - r1y * ovy) / (ovx * ovx + ovy * ovy)
+        ex = -r1x - s * ovx
+        ey = -r1y - s * ovy
+        dist_sq_line = ex * ex + ey * ey
+
+        if s < 0.0 and dist_sq1 <= r_sq:
+            # Collision with the left vertex (ignored when non-convex).
+            if convex[o1]:
+                n = math.sqrt(dist_sq1)
+                count = _push(out_pts, out_dirs, count, 0.0, 0.0, -r1y / n, r1x / n)
+            continue
+        if s > 1.0 and dist_sq2 <= r_sq:
+            # Collision with the right vertex; the neighbouring edge handles it otherwise.
+            if convex[o2] and det2(r2x, r2y, unit_dirs[o2, 0], unit_dirs[o2, 1]) >= 0.0:
+                n = math.sqrt(dist_sq2)
+                count = _push(out_pts, out_dirs, count, 0.0, 0.0, -r2y / n, r2x / n)
+            continue
+        if s >= 0.0 and s < 1.0 and dist_sq_line <= r_sq:
+            # Collision with the segment itself.
+            count = _push(out_pts, out_dirs, count, 0.0, 0.0, -unit_dirs[o1, 0], -unit_dirs[o1, 1])
+            continue
+
+        # No collision: legs. Seen obliquely, both legs come from one vertex.
+        if s < 0.0 and dist_sq_line <= r_sq:
+            if not convex[o1]:
+                continue
+            o2 = o1
+            leg1 = math.sqrt(dist_sq1 - r_sq)
+            llx = (r1x * leg1 - r1y * radius) / dist_sq1
+            lly = (r1x * radius + r1y * leg1) / dist_sq1
+            rlx = (r1x * leg1 + r1y * radius) / dist_sq1
+            rly = (-r1x * radius + r1y * leg1) / dist_sq1
+        elif s > 1.0 and dist_sq_line <= r_sq:
+            if not convex[o2]:
+                continue
+            o1 = o2
+            leg2 = math.sqrt(dist_sq2 - r_sq)
+            llx = (r2x * leg2 - r2y * radius) / dist_sq2
+            lly = (r2x * radius + r2y * leg2) / dist_sq2
+            rlx = (r2x * leg2 + r2y * radius) / dist_sq2
+            rly = (-r2x * radius + r2y * leg2) / dist_sq2
+        else:
+            if convex[o1]:
+                leg1 = math.sqrt(dist_sq1 - r_sq)
+                llx = (r1x * leg1 - r1y * radius) / dist_sq1
+                lly = (r1x * radius + r1y * leg1) / dist_sq1
+            else:
+                # Non-convex left vertex: the left leg extends the cut-off line.
+                llx = -unit_dirs[o1, 0]
+                lly = -unit_dirs[o1, 1]
+            if convex[o2]:
+                leg2 = math.sqrt(dist_sq2 - r_sq)
+                rlx = (r2x * leg2 + r2y * radius) / dist_sq2
+                rly = (-r2x * radius + r2y * leg2) / dist_sq2
+            else:
+                rlx = unit_dirs[o1, 0]
+                rly = unit_dirs[o1, 1]
+
+        # A leg may not point into the neighbouring edge: use that edge ("foreign" leg).
+        left_nb = prev_index[o1]
+        left_foreign = False
+        right_foreign = False
+        if convex[o1] and det2(llx, lly, -unit_dirs[left_nb, 0], -unit_dirs[left_nb, 1]) >= 0.0:
+            llx = -unit_dirs[left_nb, 0]
+            lly = -unit_dirs[left_nb, 1]
+            left_foreign = True
+        if convex[o2] and det2(rlx, rly, unit_dirs[o2, 0], unit_dirs[o2, 1]) <= 0.0:
+            rlx = unit_dirs[o2, 0]
+            rly = unit_dirs[o2, 1]
+            right_foreign = True
+
+        # Cut-off centres and the projection of the current velocity.
+        lcx = inv_tau * (points[o1, 0] - px)
+        lcy = inv_tau * (points[o1, 1] - py)
+        rcx = inv_tau * (points[o2, 0] - px)
+        rcy = inv_tau * (points[o2, 1] - py)
+        cvx = rcx - lcx
+        cvy = rcy - lcy
+        same = o1 == o2
+        if same:
+            t = 0.5
+        else:
+            t = ((vx - lcx) * cvx + (vy - lcy) * cvy) / (cvx * cvx + cvy * cvy)
+        t_left = (vx - lcx) * llx + (vy - lcy) * lly
+        t_right = (vx - rcx) * rlx + (vy - rcy) * rly
+
+        if (t < 0.0 and t_left < 0.0) or (same and t_left < 0.0 and t_right < 0.0):
+            # Project on the left cut-off circle.
+            wx = vx - lcx
+            wy = vy - lcy
+            wl = math.sqrt(wx * wx + wy * wy)
+            uwx = wx / wl
+            uwy = wy / wl
+            count = _push(out_pts, out_dirs, count, lcx + radius * inv_tau * uwx,
+                          lcy + radius * inv_tau * uwy, uwy, -uwx)
+            continue
+        if t > 1.0 and t_right < 0.0:
+            # Project on the right cut-off circle.
+            wx = vx - rcx
+            wy = vy - rcy
+            wl = math.sqrt(wx * wx + wy * wy)
+            uwx = wx / wl
+            uwy = wy / wl
+            count = _push(out_pts, out_dirs, count, rcx + radius * inv_tau * uwx,
+                          rcy + radius * inv_tau * uwy, uwy, -uwx)
+            continue
+
+        # Project on the left leg, the right leg or the cut-off line, whichever is closest.
+        if t < 0.0 or t > 1.0 or same:
+            d_cut = RVO_INFTY
+        else:
+            d_cut = (vx - (lcx + t * cvx)) ** 2 + (vy - (lcy + t * cvy)) ** 2
+        if t_left < 0.0:
+            d_left = RVO_INFTY
+        else:
+            d_left = (vx - (lcx + t_left * llx)) ** 2 + (vy - (lcy + t_left * lly)) ** 2
+        if t_right < 0.0:
+            d_right = RVO_INFTY
+        else:
+            d_right = (vx - (rcx + t_right * rlx)) ** 2 + (vy - (rcy + t_right * rly)) ** 2
+
+        if d_cut <= d_left and d_cut <= d_right:
+            dx = -unit_dirs[o1, 0]
+            dy = -unit_dirs[o1, 1]
+            count = _push(out_pts, out_dirs, count, lcx + radius * inv_tau * -dy,
+                          lcy + radius * inv_tau * dx, dx, dy)
+        elif d_left <= d_right:
+            if left_foreign:
+                continue
+            count = _push(out_pts, out_dirs, count, lcx + radius * inv_tau * -lly,
+                          lcy + radius * inv_tau * llx, llx, lly)
+        else:
+            if right_foreign:
+                continue
+            dx = -rlx
+            dy = -rly
+            count = _push(out_pts, out_dirs, count, rcx + radius * inv_tau * -dy,
+                          rcy + radius * inv_tau * dx, dx, dy)
+    return count
