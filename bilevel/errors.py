@@ -1,0 +1,27 @@
+"""Exceptions and warnings of the bilevel library, so callers can catch them by kind."""
+
+from __future__ import annotations
+
+
+class BilevelError(ValueError):
+    """Base class for invalid input to the bilevel library."""
+
+
+class DeclarationError(BilevelError):
+    """A lower level, problem or MPCC was declared wrongly (shape, symbol, bound)."""
+
+
+class NonConvexError(BilevelError):
+    """A lower level is not convex in its variables, so its KKT system is not sufficient."""
+
+
+class UnknownStrategyError(BilevelError):
+    """An MPCC strategy or NLP backend name that is not registered."""
+
+
+class MPCCFormatError(BilevelError):
+    """A CasADi-JSON MPCC file that cannot be read."""
+
+
+class QualificationWarning(UserWarning):
+    """A constraint qualification (Slater, LICQ, strong convexity) failed or could not be shown."""

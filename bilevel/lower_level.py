@@ -1,0 +1,173 @@
+"""A declared parametric convex lower level: min_y f(y, p) s.t. g(y, p) <= 0, h(y, p) = 0."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .errors import DeclarationError
+from .symbols import ExprLike, as_expression_vector, as_symbol_vector, check_depends_only_on
+
+
+class ConvexLowerLevel:
+    """A parametric lower level that is convex in its variables for every fixed parameter.
+
+    f and every row of g must be convex in y, every row of h affine in y (any dependence on p is
+    allowed). Convexity is checked at construction (structurally for quadratic and affine
+    expressions, by sampled Hessians otherwise); a non-convex declaration raises
+    `NonConvexError` unless `allow_nonconvex=True`.
+
+    Args:
+        variables: SX symbols y (n_y).
+        parameters: SX symbols p (n_p), set by the upper level when the lower level is attached.
+        objective: scalar SX f(y, p).
+        inequalities: g(y, p) <= 0, an SX vector or a list of scalar SX.
+        equalities: h(y, p) = 0, affine in y.
+        inequality_names, equality_names: names used in reports and for `DualOf`-style lookup.
+        parameter_samples: (k, n_p) parameter values used for sampled convexity checks.
+        allow_nonconvex: skip the refusal of a non-convex declaration (the KKT system is then
+            only necessary, not sufficient, and certificates will say so).
+    """
+
+    def __init__(
+        self,
+        variables: ca.SX,
+        parameters: ca.SX | None = None,
+        objective: ExprLike = 0.0,
+        inequalities: ExprLike | None = None,
+        equalities: ExprLike | None = None,
+        *,
+        name: str = "lower_level",
+        inequality_names: Sequence[str] | None = None,
+        equality_names: Sequence[str] | None = None,
+        parameter_samples: np.ndarray | None = None,
+        allow_nonconvex: bool = False,
+        seed: int = 0,
+    ) -> None:
+        self.name = str(name)
+        self.y = as_symbol_vector(variables, f"{name}: variables")
+        if self.y.numel() == 0:
+            raise DeclarationError(f"{name}: a lower level needs at least one variable")
+        self.p = as_symbol_vector(parameters, f"{name}: parameters")
+        ynames = {self.y[i].name() for i in range(self.n_y)}
+        pnames = {self.p[i].name() for i in range(self.n_p)}
+        if ynames & pnames:
+            raise DeclarationError(
+                f"{name}: symbols {sorted(ynames & pnames)} are both variables and parameters"
+            )
+        self.f = as_expression_vector(objective, f"{name}: objective")
+        if self.f.numel() != 1:
+            raise DeclarationError(
+                f"{name}: objective must be a scalar, got shape {self.f.shape}"
+            )
+        self.g = as_expression_vector(inequalities, f"{name}: inequalities")
+        self.h = as_expression_vector(equalities, f"{name}: equalities")
+        self.inequality_names = _names(inequality_names, self.n_g, "g", name)
+        self.equality_names = _names(equality_names, self.n_h, "h", name)
+        for label, expr in (("objective", self.f), ("inequalities", self.g), ("equalities", self.h)):
+            check_depends_only_on(expr, [self.y, self.p], f"{name}: {label}")
+        for i in range(self.n_h):
+            if not ca.is_linear(self.h[i], self.y):
+                raise DeclarationError(
+                    f"{name}: equality '{self.equality_names[i]}' must be affine in the variables, "
+                    f"got {self.h[i]}"
+                )
+        from .qualification import check_convexity  # local import: qualification uses this class
+
+        self.convexity = check_convexity(self, parameter_samples=parameter_samples, seed=seed)
+        if not self.convexity.convex and not allow_nonconvex:
+            self.convexity.raise_error()
+
+    # --- sizes --------------------------------------------------------------------------------
+    @property
+    def n_y(self) -> int:
+        return int(self.y.numel())
+
+    @property
+    def n_p(self) -> int:
+        return int(self.p.numel())
+
+    @property
+    def n_g(self) -> int:
+        return int(self.g.numel())
+
+    @property
+    def n_h(self) -> int:
+        return int(self.h.numel())
+
+    # --- numeric functions, built once -------------------------------------------------------
+    @cached_property
+    def functions(self) -> ca.Function:
+        """(y, p) -> (f, g, h)."""
+        return ca.Function(
+            f"{self.name}_fgh", [self.y, self.p], [self.f, self.g, self.h],
+            ["y", "p"], ["f", "g", "h"],
+        )
+
+    @cached_property
+    def is_qp(self) -> bool:
+        """Quadratic objective with affine constraints (for every fixed p)."""
+        return bool(ca.is_quadratic(self.f, self.y)) and all(
+            ca.is_linear(self.g[i], self.y) for i in range(self.n_g)
+        )
+
+    @cached_property
+    def is_qcqp(self) -> bool:
+        """Quadratic objective and quadratic (or affine) inequalities."""
+        return bool(ca.is_quadratic(self.f, self.y)) and all(
+            ca.is_quadratic(self.g[i], self.y) for i in range(self.n_g)
+        )
+
+    @cached_property
+    def quadratic_data(self) -> ca.Function:
+        """p -> (P, q, c, Jg, g0, Hg_stack, Jh, h0) for quadratic lower levels.
+
+        f = 0.5 y'Py + q'y + c; g_i = 0.5 y'Hg_i y + Jg_i y + g0_i; h = Jh y + h0. Hessians of g are
+        stacked vertically (n_g*n_y, n_y).
+        """
+        if not self.is_qcqp:
+            raise DeclarationError(f"{self.name}: quadratic data requested for a non-quadratic level")
+        zero = ca.DM.zeros(self.n_y)
+        hess_f = ca.hessian(self.f, self.y)[0]
+        grad_f = ca.gradient(self.f, self.y)
+        jac_g = ca.jacobian(self.g, self.y)
+        hess_g = (
+            ca.vertcat(*[ca.hessian(self.g[i], self.y)[0] for i in range(self.n_g)])
+            if self.n_g else ca.SX(0, self.n_y)
+        )
+        jac_h = ca.jacobian(self.h, self.y)
+        outs = [hess_f, grad_f, self.f, jac_g, self.g, hess_g, jac_h, self.h]
+        f0 = ca.Function("at_y", [self.y, self.p], outs)
+        p = ca.SX.sym("p", self.n_p)
+        evaluated = f0(zero, p)
+        return ca.Function(f"{self.name}_quadratic_data", [p], list(evaluated))
+
+    def __repr__(self) -> str:
+        return (
+            f"ConvexLowerLevel(name={self.name!r}, n_y={self.n_y}, n_p={self.n_p}, "
+            f"n_g={self.n_g}, n_h={self.n_h})"
+        )
+
+
+def _names(names: Sequence[str] | None, n: int, prefix: str, owner: str) -> list[str]:
+    if names is None:
+        return [f"{prefix}[{i}]" for i in range(n)]
+    names = [str(s) for s in names]
+    if len(names) != n:
+        raise DeclarationError(f"{owner}: expected {n} {prefix}-names, got {len(names)}")
+    if len(set(names)) != n:
+        raise DeclarationError(f"{owner}: {prefix}-names must be unique, got {names}")
+    return names
+
+
+def _check(self: ConvexLowerLevel, parameter_samples=None, *, point=None, seed: int = 0, warn=True):
+    """Convexity / strong convexity / Slater / LICQ report (see `bilevel.qualification`)."""
+    from .qualification import check_lower_level
+
+    return check_lower_level(self, parameter_samples, point=point, seed=seed, warn=warn)
+
+
+ConvexLowerLevel.check = _check  # type: ignore[attr-defined]

@@ -1,0 +1,420 @@
+"""MPCC standard form and its CasADi-JSON (MPECLib) file format.
+
+    min_w f(w, p)  s.t.  lbg <= g(w, p) <= ubg,  lbw <= w <= ubw,  pair i: G_i(w, p) with H_i(w, p)
+
+Each pair carries bounds lbG_i (0 or -inf; ubG_i = +inf) and [lbH_i, ubH_i], read with the GAMS/AMPL
+mixed-complementarity meaning (see `PairKind`):
+- lbG = 0 : G >= 0 is hard and G complements the distance of H to its finite bound (the lower one
+  if both are finite); H free forces G = 0.
+- lbG = -inf : box MCP, l <= H <= u with H = l => G >= 0, H = u => G <= 0, l < H < u => G = 0.
+`canonical()` turns every pair into the standard 0 <= G' _|_ H' >= 0 (lifting box pairs with two
+new variables), which is the only form the strategies see.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .errors import DeclarationError, MPCCFormatError
+from .symbols import as_bounds, as_expression_vector, as_symbol_vector, check_depends_only_on
+
+INF = np.inf
+
+
+class PairKind(enum.Enum):
+    """How one complementarity pair is read (from lbG and the bounds of H)."""
+
+    STANDARD = "standard"  # lbG = 0, H >= l (finite l), H <= u optional: 0 <= G _|_ H - l >= 0
+    UPPER_ONLY = "upper_only"  # lbG = 0, l = -inf, u finite: 0 <= G _|_ u - H >= 0
+    H_FREE = "h_free"  # lbG = 0, H free: G = 0
+    BOX = "box"  # lbG = -inf: mixed complementarity of G against l <= H <= u
+
+
+def classify_pairs(lbG: np.ndarray, lbH: np.ndarray, ubH: np.ndarray) -> list[PairKind]:
+    kinds = []
+    for lg, lh, uh in zip(lbG, lbH, ubH, strict=True):
+        if lg == 0.0:
+            if np.isfinite(lh):
+                kinds.append(PairKind.STANDARD)
+            elif np.isfinite(uh):
+                kinds.append(PairKind.UPPER_ONLY)
+            else:
+                kinds.append(PairKind.H_FREE)
+        elif lg == -INF:
+            kinds.append(PairKind.BOX)
+        else:
+            raise DeclarationError(f"lbG must be 0 or -inf for every pair, got {lg}")
+    return kinds
+
+
+@dataclass
+class MPCC:
+    """A mathematical program with complementarity constraints (symbolic, CasADi SX).
+
+    Shapes: w (n_w), p (n_p), g (n_g), G and H (n_comp). Bounds are float vectors (+-inf allowed,
+    +-1e20 is read as infinity); `w0` is the default initial point, `p0` default parameters.
+    """
+
+    w: ca.SX
+    f: ca.SX
+    G: ca.SX
+    H: ca.SX
+    g: ca.SX | None = None
+    p: ca.SX | None = None
+    lbw: np.ndarray | None = None
+    ubw: np.ndarray | None = None
+    lbg: np.ndarray | None = None
+    ubg: np.ndarray | None = None
+    lbG: np.ndarray | None = None
+    ubG: np.ndarray | None = None
+    lbH: np.ndarray | None = None
+    ubH: np.ndarray | None = None
+    w0: np.ndarray | None = None
+    p0: np.ndarray | None = None
+    name: str = "mpcc"
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.w = as_symbol_vector(self.w, f"{self.name}: w")
+        self.p = as_symbol_vector(self.p, f"{self.name}: p")
+        self.f = as_expression_vector(self.f, f"{self.name}: f")
+        if self.f.numel() != 1:
+            raise DeclarationError(f"{self.name}: f must be scalar, got shape {self.f.shape}")
+        self.g = as_expression_vector(self.g, f"{self.name}: g")
+        self.G = as_expression_vector(self.G, f"{self.name}: G")
+        self.H = as_expression_vector(self.H, f"{self.name}: H")
+        if self.G.numel() != self.H.numel():
+            raise DeclarationError(
+                f"{self.name}: G and H must have the same length, got {self.G.numel()} and "
+                f"{self.H.numel()}"
+            )
+        for label, expr in (("f", self.f), ("g", self.g), ("G", self.G), ("H", self.H)):
+            check_depends_only_on(expr, [self.w, self.p], f"{self.name}: {label}")
+        n_w, n_g, n_c = self.n_w, self.n_g, self.n_comp
+        self.lbw = as_bounds(self.lbw, n_w, -INF, f"{self.name}: lbw")
+        self.ubw = as_bounds(self.ubw, n_w, INF, f"{self.name}: ubw")
+        self.lbg = as_bounds(self.lbg, n_g, 0.0, f"{self.name}: lbg")
+        self.ubg = as_bounds(self.ubg, n_g, 0.0, f"{self.name}: ubg")
+        self.lbG = as_bounds(self.lbG, n_c, 0.0, f"{self.name}: lbG")
+        self.ubG = as_bounds(self.ubG, n_c, INF, f"{self.name}: ubG")
+        self.lbH = as_bounds(self.lbH, n_c, 0.0, f"{self.name}: lbH")
+        self.ubH = as_bounds(self.ubH, n_c, INF, f"{self.name}: ubH")
+        self.w0 = as_bounds(self.w0, n_w, 0.0, f"{self.name}: w0")
+        self.p0 = as_bounds(self.p0, self.n_p, 0.0, f"{self.name}: p0")
+        if np.isinf(self.w0).any() or np.isinf(self.p0).any():
+            raise DeclarationError(f"{self.name}: w0 and p0 must be finite")
+        for lo, hi, label in ((self.lbw, self.ubw, "w"), (self.lbg, self.ubg, "g"), (self.lbH, self.ubH, "H")):
+            bad = np.flatnonzero(lo > hi)
+            if bad.size:
+                i = int(bad[0])
+                raise DeclarationError(
+                    f"{self.name}: lower bound of {label}[{i}] = {lo[i]} exceeds upper bound {hi[i]}"
+                )
+        if np.any(self.ubG != INF):
+            i = int(np.flatnonzero(self.ubG != INF)[0])
+            raise DeclarationError(f"{self.name}: ubG must be +inf, got ubG[{i}] = {self.ubG[i]}")
+        self.kinds = classify_pairs(self.lbG, self.lbH, self.ubH)
+
+    # --- sizes -------------------------------------------------------------------------------
+    @property
+    def n_w(self) -> int:
+        return int(self.w.numel())
+
+    @property
+    def n_p(self) -> int:
+        return int(self.p.numel())
+
+    @property
+    def n_g(self) -> int:
+        return int(self.g.numel())
+
+    @property
+    def n_comp(self) -> int:
+        return int(self.G.numel())
+
+    @cached_property
+    def functions(self) -> ca.Function:
+        """(w, p) -> (f, g, G, H), numeric evaluation of the model."""
+        return ca.Function(
+            f"{self.name}_eval", [self.w, self.p], [self.f, self.g, self.G, self.H],
+            ["w", "p"], ["f", "g", "G", "H"],
+        )
+
+    def evaluate(self, w: np.ndarray, p: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        p = self.p0 if p is None else np.asarray(p, dtype=float)
+        out = self.functions(np.asarray(w, dtype=float), p)
+        f, g, G, H = (np.array(v, dtype=float).ravel() for v in out)
+        return {"f": f[0] if f.size else 0.0, "g": g, "G": G, "H": H}
+
+    # --- certificates on a point -------------------------------------------------------------
+    def natural_residuals(self, w: np.ndarray, p: np.ndarray | None = None) -> np.ndarray:
+        """Natural complementarity residual per pair (never the product G_i*H_i).
+
+        standard: |min(G - lbG, H - lbH)|; upper-only: |min(G, ubH - H)|;
+        box (lbG = -inf): |H - mid(lbH, ubH, H - G)|; H free with lbG = 0: |G|.
+        """
+        val = self.evaluate(w, p)
+        return pair_residuals(val["G"], val["H"], self.lbG, self.lbH, self.ubH, self.kinds)
+
+    def complementarity_residual(self, w: np.ndarray, p: np.ndarray | None = None) -> float:
+        r = self.natural_residuals(w, p)
+        return float(r.max()) if r.size else 0.0
+
+    def constraint_violation(self, w: np.ndarray, p: np.ndarray | None = None) -> float:
+        """Largest violation of the bounds on w and g and of the sign conditions on G and H."""
+        w = np.asarray(w, dtype=float).ravel()
+        val = self.evaluate(w, p)
+        parts = [
+            np.maximum(self.lbw - w, 0), np.maximum(w - self.ubw, 0),
+            np.maximum(self.lbg - val["g"], 0), np.maximum(val["g"] - self.ubg, 0),
+        ]
+        G, H = val["G"], val["H"]
+        sign_G = np.array([k is not PairKind.BOX for k in self.kinds], dtype=bool)
+        if G.size:
+            parts.append(np.where(sign_G, np.maximum(self.lbG - G, 0), 0.0))
+            parts.append(np.where(np.isfinite(self.lbH), np.maximum(self.lbH - H, 0), 0.0))
+            parts.append(np.where(np.isfinite(self.ubH), np.maximum(H - self.ubH, 0), 0.0))
+        allv = np.concatenate([np.nan_to_num(q, nan=np.inf) for q in parts]) if parts else np.zeros(0)
+        return float(allv.max()) if allv.size else 0.0
+
+    # --- canonical form ----------------------------------------------------------------------
+    def canonical(self) -> CanonicalMPCC:
+        """Equivalent MPCC with only standard pairs 0 <= G' _|_ H' >= 0 (see module docstring)."""
+        return _canonicalize(self)
+
+    # --- files -------------------------------------------------------------------------------
+    @classmethod
+    def from_json(cls, path: str | Path) -> MPCC:
+        """Load an MPCC from the CasADi-JSON format of `../shared/data/mpeclib`."""
+        return load_json(path)
+
+    def to_json(self, path: str | Path) -> None:
+        """Write this MPCC in the same CasADi-JSON format (functions serialized)."""
+        save_json(self, path)
+
+
+def pair_residuals(
+    G: np.ndarray, H: np.ndarray, lbG: np.ndarray, lbH: np.ndarray, ubH: np.ndarray,
+    kinds: list[PairKind],
+) -> np.ndarray:
+    res = np.zeros(len(kinds))
+    for i, kind in enumerate(kinds):
+        if kind is PairKind.STANDARD:
+            res[i] = abs(min(G[i] - lbG[i], H[i] - lbH[i]))
+        elif kind is PairKind.UPPER_ONLY:
+            res[i] = abs(min(G[i], ubH[i] - H[i]))
+        elif kind is PairKind.H_FREE:
+            res[i] = abs(G[i])
+        else:
+            res[i] = abs(H[i] - np.clip(H[i] - G[i], lbH[i], ubH[i]))
+    return np.nan_to_num(res, nan=np.inf)
+
+
+@dataclass
+class CanonicalMPCC:
+    """Standard-pair MPCC over z = [w; lifted]: 0 <= G(z) _|_ H(z) >= 0, plus g and z bounds.
+
+    `lift_w` maps an original w to an initial z; `w_of_z` drops the lifted variables.
+    """
+
+    source: MPCC
+    z: ca.SX
+    p: ca.SX
+    f: ca.SX
+    g: ca.SX
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lbz: np.ndarray
+    ubz: np.ndarray
+    G: ca.SX
+    H: ca.SX
+    n_lifted: int
+
+    @property
+    def n_comp(self) -> int:
+        return int(self.G.numel())
+
+    def lift_w(self, w: np.ndarray) -> np.ndarray:
+        """Initial z for an original w: lifted variables a - b = G, split by sign."""
+        w = np.asarray(w, dtype=float).ravel()
+        if not self.n_lifted:
+            return w
+        G = self.source.evaluate(w)["G"]
+        lifted = []
+        box = [i for i, k in enumerate(self.source.kinds) if k is PairKind.BOX and self._lifted(i)]
+        for i in box:
+            lifted.append(max(G[i], 0.0))
+        for i in box:
+            lifted.append(max(-G[i], 0.0))
+        return np.concatenate([w, np.asarray(lifted)])
+
+    def _lifted(self, i: int) -> bool:
+        src = self.source
+        return bool(np.isfinite(src.lbH[i]) and np.isfinite(src.ubH[i]) and src.lbH[i] < src.ubH[i])
+
+    def w_of_z(self, z: np.ndarray) -> np.ndarray:
+        return np.asarray(z, dtype=float).ravel()[: self.source.n_w]
+
+
+def _canonicalize(m: MPCC) -> CanonicalMPCC:
+    G_list, H_list, g_extra, lbg_extra, ubg_extra = [], [], [], [], []
+    lbw, ubw = m.lbw.copy(), m.ubw.copy()
+    box_lift = [
+        i for i, k in enumerate(m.kinds)
+        if k is PairKind.BOX and np.isfinite(m.lbH[i]) and np.isfinite(m.ubH[i]) and m.lbH[i] < m.ubH[i]
+    ]
+    a = ca.SX.sym("lift_pos", len(box_lift))
+    b = ca.SX.sym("lift_neg", len(box_lift))
+    lift_index = {i: k for k, i in enumerate(box_lift)}
+    for i, kind in enumerate(m.kinds):
+        Gi, Hi, l, u = m.G[i], m.H[i], m.lbH[i], m.ubH[i]
+        if kind is PairKind.STANDARD:
+            G_list.append(Gi)
+            H_list.append(Hi - l)
+            if np.isfinite(u):
+                g_extra.append(Hi)
+                lbg_extra.append(-INF)
+                ubg_extra.append(u)
+        elif kind is PairKind.UPPER_ONLY:
+            G_list.append(Gi)
+            H_list.append(u - Hi)
+        elif kind is PairKind.H_FREE:
+            g_extra.append(Gi)
+            lbg_extra.append(0.0)
+            ubg_extra.append(0.0)
+        else:  # BOX
+            lo_fin, up_fin = np.isfinite(l), np.isfinite(u)
+            if lo_fin and up_fin and l == u:
+                g_extra.append(Hi)
+                lbg_extra.append(l)
+                ubg_extra.append(l)
+            elif lo_fin and up_fin:
+                k = lift_index[i]
+                g_extra.append(Gi - a[k] + b[k])
+                lbg_extra.append(0.0)
+                ubg_extra.append(0.0)
+                G_list += [a[k], b[k]]
+                H_list += [Hi - l, u - Hi]
+            elif lo_fin:
+                G_list.append(Gi)
+                H_list.append(Hi - l)
+            elif up_fin:
+                G_list.append(-Gi)
+                H_list.append(u - Hi)
+            else:
+                g_extra.append(Gi)
+                lbg_extra.append(0.0)
+                ubg_extra.append(0.0)
+    z = ca.vertcat(m.w, a, b)
+    n_l = 2 * len(box_lift)
+    lbz = np.concatenate([lbw, np.zeros(n_l)])
+    ubz = np.concatenate([ubw, np.full(n_l, INF)])
+    g = ca.vertcat(m.g, *g_extra) if g_extra else m.g
+    return CanonicalMPCC(
+        source=m, z=z, p=m.p, f=m.f, g=g,
+        lbg=np.concatenate([m.lbg, lbg_extra]), ubg=np.concatenate([m.ubg, ubg_extra]),
+        lbz=lbz, ubz=ubz,
+        G=ca.vertcat(*G_list) if G_list else ca.SX(0, 1),
+        H=ca.vertcat(*H_list) if H_list else ca.SX(0, 1),
+        n_lifted=n_l,
+    )
+
+
+# --- CasADi-JSON --------------------------------------------------------------------------------
+_JSON_KEYS = ("w", "lbw", "ubw", "w0", "p", "p0", "f_fun", "g_fun", "lbg", "ubg",
+              "G_fun", "H_fun", "lbG", "ubG", "lbH", "ubH")
+
+
+def _bounds_from_json(data: dict, key: str, path: Path) -> np.ndarray:
+    try:
+        arr = np.asarray(data[key], dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise MPCCFormatError(f"{path}: key '{key}' is not a list of numbers") from exc
+    return arr
+
+
+def load_json(path: str | Path) -> MPCC:
+    """Read an MPCC in the MPECLib CasADi-JSON format; errors name the file and the key."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise MPCCFormatError(f"MPCC file not found: {path}") from exc
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise MPCCFormatError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(data, dict):
+        raise MPCCFormatError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    missing = [k for k in _JSON_KEYS if k not in data]
+    if missing:
+        raise MPCCFormatError(f"{path}: missing keys {missing}")
+
+    def fun(key: str) -> ca.Function | None:
+        if data[key] is None:
+            return None
+        try:
+            return ca.Function.deserialize(data[key])
+        except Exception as exc:  # casadi raises RuntimeError with long text
+            raise MPCCFormatError(f"{path}: cannot deserialize '{key}' ({str(exc)[:200]})") from exc
+
+    lbw = _bounds_from_json(data, "lbw", path)
+    n_w = lbw.size
+    w = ca.SX.sym("w", n_w)
+    try:
+        p = ca.SX.deserialize(data["p"]) if data["p"] else ca.SX(0, 1)
+    except Exception:
+        p = ca.SX(0, 1)
+    if p.numel():
+        raise MPCCFormatError(f"{path}: parametric JSON MPCCs are not supported (p has {p.numel()})")
+    exprs = {}
+    for key in ("f_fun", "g_fun", "G_fun", "H_fun"):
+        fn = fun(key)
+        if fn is None:
+            exprs[key] = ca.SX(0, 1)
+            continue
+        if fn.n_in() != 1 or fn.size1_in(0) != n_w:
+            raise MPCCFormatError(
+                f"{path}: '{key}' must take one input of size {n_w}, got {fn.n_in()} inputs "
+                f"of size {fn.size1_in(0) if fn.n_in() else 0}"
+            )
+        exprs[key] = fn(w)
+    return MPCC(
+        w=w, f=exprs["f_fun"], g=exprs["g_fun"], G=exprs["G_fun"], H=exprs["H_fun"],
+        lbw=lbw, ubw=_bounds_from_json(data, "ubw", path),
+        lbg=_bounds_from_json(data, "lbg", path), ubg=_bounds_from_json(data, "ubg", path),
+        lbG=_bounds_from_json(data, "lbG", path), ubG=_bounds_from_json(data, "ubG", path),
+        lbH=_bounds_from_json(data, "lbH", path), ubH=_bounds_from_json(data, "ubH", path),
+        w0=_bounds_from_json(data, "w0", path), name=path.name.split(".")[0],
+        meta={"file": str(path)},
+    )
+
+
+def _finite_list(arr: np.ndarray) -> list[float]:
+    return [float(np.clip(v, -1e20, 1e20)) for v in arr]
+
+
+def save_json(m: MPCC, path: str | Path) -> None:
+    """Write `m` (without parameters) in the CasADi-JSON format that `load_json` reads."""
+    if m.n_p:
+        raise DeclarationError(f"{m.name}: only MPCCs without parameters can be written to JSON")
+    w = m.w
+
+    def ser(expr: ca.SX, name: str) -> str:
+        return ca.Function(name, [w], [expr]).serialize()
+
+    data = {
+        "w": w.serialize(), "lbw": _finite_list(m.lbw), "ubw": _finite_list(m.ubw),
+        "w0": _finite_list(m.w0), "p": ca.SX(0, 1).serialize(), "p0": [],
+        "f_fun": ser(m.f, "f"), "g_fun": ser(m.g, "g") if m.n_g else None,
+        "lbg": _finite_list(m.lbg), "ubg": _finite_list(m.ubg),
+        "G_fun": ser(m.G, "G"), "H_fun": ser(m.H, "H"),
+        "lbG": _finite_list(m.lbG), "ubG": _finite_list(m.ubG),
+        "lbH": _finite_list(m.lbH), "ubH": _finite_list(m.ubH),
+    }
+    Path(path).write_text(json.dumps(data))

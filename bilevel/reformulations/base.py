@@ -1,0 +1,174 @@
+"""The strategy protocol: map a canonical MPCC to an NLP for a homotopy parameter, and back.
+
+Every strategy sees a `CanonicalMPCC` (only standard pairs 0 <= G _|_ H >= 0) and returns a
+`RelaxedNLP` whose last parameter is the homotopy parameter sigma. The solve loop
+(`bilevel.solve`) walks `schedule()` warm-starting each NLP from the previous solution; the
+first `n_z` entries of the NLP variables are the MPCC variables (that is the map back).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import ClassVar, Protocol
+
+import casadi as ca
+import numpy as np
+
+from ..errors import DeclarationError
+from ..mpcc import CanonicalMPCC
+
+
+@dataclass
+class HomotopyOptions:
+    """NOSNOC-like homotopy options, validated at construction.
+
+    sigma_0: first relaxation (or 1/penalty) value; sigma_N: last; kappa: factor per step
+    (sigma_{k+1} = kappa * sigma_k); max_homotopy_iter: cap on steps; comp_tol: stop as soon as the
+    natural complementarity residual is below this; polish: after the homotopy, fix the identified
+    active set (G_i = 0 or H_i = 0) and solve that tightened NLP to get exact complementarity.
+    """
+
+    sigma_0: float = 1.0
+    sigma_N: float = 1e-10
+    kappa: float = 0.1
+    max_homotopy_iter: int = 30
+    comp_tol: float = 1e-9
+    polish: bool = True
+
+    def __post_init__(self) -> None:
+        checks = {
+            "sigma_0": self.sigma_0 > 0,
+            "sigma_N": 0 <= self.sigma_N <= self.sigma_0,
+            "kappa": 0 < self.kappa < 1,
+            "max_homotopy_iter": int(self.max_homotopy_iter) >= 1,
+            "comp_tol": self.comp_tol > 0,
+        }
+        for name, ok in checks.items():
+            if not ok or not np.isfinite(float(getattr(self, name))):
+                raise DeclarationError(f"invalid option {name} = {getattr(self, name)!r}")
+
+    def schedule(self) -> list[float]:
+        out, s = [], float(self.sigma_0)
+        while len(out) < self.max_homotopy_iter:
+            out.append(max(s, self.sigma_N))
+            if s <= self.sigma_N:
+                break
+            s *= self.kappa
+        return out
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+
+@dataclass
+class RelaxedNLP:
+    """min f(x, p, sigma) s.t. lbg <= g <= ubg, lbx <= x <= ubx; x[:n_z] are the MPCC variables."""
+
+    x: ca.SX
+    p: ca.SX  # [mpcc parameters; sigma]
+    f: ca.SX
+    g: ca.SX
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    n_z: int
+    extra_x0: np.ndarray  # initial values of the variables after z
+
+    def x0(self, z0: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(z0, dtype=float).ravel(), self.extra_x0])
+
+
+class Strategy(Protocol):
+    """What a reformulation provides."""
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    options: HomotopyOptions
+
+    def relax(self, cm: CanonicalMPCC) -> RelaxedNLP: ...
+
+    def schedule(self) -> list[float]: ...
+
+
+@dataclass
+class SignSplit:
+    """The sign conditions G >= 0, H >= 0 split into simple bounds on z and general rows."""
+
+    lbz: np.ndarray
+    ubz: np.ndarray
+    rows: ca.SX  # expressions that must be >= 0
+
+
+def split_sign_conditions(cm: CanonicalMPCC) -> SignSplit:
+    """Turn every side of the form +-z_j + c (c constant) into a bound; keep the rest as rows.
+
+    IPOPT treats bounds far better than general inequalities, and in MPECLib and in KKT
+    reformulations one side of each pair is usually a single variable (H_i = w_j + c, lambda_i).
+    """
+    lbz, ubz = cm.lbz.copy(), cm.ubz.copy()
+    sides = ca.vertcat(cm.G, cm.H)
+    n = int(sides.numel())
+    if n == 0:
+        return SignSplit(lbz, ubz, ca.SX(0, 1))
+    jac = ca.jacobian(sides, cm.z)
+    sp = jac.sparsity()
+    rows_of_nz = np.array(sp.row(), dtype=int)
+    cols_of_nz = np.array(sp.get_col(), dtype=int)
+    counts = np.bincount(rows_of_nz, minlength=n)
+    first = np.full(n, -1, dtype=int)
+    first[rows_of_nz[::-1]] = np.arange(rows_of_nz.size)[::-1]
+    nz_vals = jac.nonzeros()
+    const_part = ca.substitute(sides, cm.z, ca.DM.zeros(cm.z.numel()))
+    keep = []
+    for i in range(n):
+        if counts[i] != 1:
+            keep.append(i)
+            continue
+        k = int(first[i])
+        coef = nz_vals[k]
+        c = const_part[i]
+        if not (coef.is_constant() and c.is_constant()):
+            keep.append(i)
+            continue
+        a, cval, j = float(coef), float(c), int(cols_of_nz[k])
+        if a > 0:
+            lbz[j] = max(lbz[j], -cval / a)
+        else:
+            ubz[j] = min(ubz[j], -cval / a)
+    rows = sides[keep] if keep else ca.SX(0, 1)
+    return SignSplit(lbz, ubz, rows)
+
+
+def relaxed_nlp(
+    cm: CanonicalMPCC,
+    signs: SignSplit,
+    sigma: ca.SX,
+    *,
+    objective: ca.SX,
+    comp_rows: ca.SX,
+    comp_lb: np.ndarray,
+    comp_ub: np.ndarray,
+    extra_x: ca.SX | None = None,
+    extra_lb: np.ndarray | None = None,
+    extra_ub: np.ndarray | None = None,
+    extra_x0: np.ndarray | None = None,
+) -> RelaxedNLP:
+    """Assemble the NLP common to all strategies: MPCC rows, sign rows, complementarity rows."""
+    extra_x = ca.SX(0, 1) if extra_x is None else extra_x
+    n_e = int(extra_x.numel())
+    n_sign = int(signs.rows.numel())
+    g = ca.vertcat(cm.g, signs.rows, comp_rows)
+    return RelaxedNLP(
+        x=ca.vertcat(cm.z, extra_x),
+        p=ca.vertcat(cm.p, sigma),
+        f=objective,
+        g=g,
+        lbx=np.concatenate([signs.lbz, np.zeros(0) if extra_lb is None else extra_lb]),
+        ubx=np.concatenate([signs.ubz, np.zeros(0) if extra_ub is None else extra_ub]),
+        lbg=np.concatenate([cm.lbg, np.zeros(n_sign), comp_lb]),
+        ubg=np.concatenate([cm.ubg, np.full(n_sign, np.inf), comp_ub]),
+        n_z=int(cm.z.numel()),
+        extra_x0=np.zeros(n_e) if extra_x0 is None else extra_x0,
+    )

@@ -1,0 +1,86 @@
+"""Small helpers that validate and normalise CasADi SX symbols and expressions."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .errors import DeclarationError
+
+ExprLike = ca.SX | float | int | Sequence["ExprLike"]
+
+
+def as_symbol_vector(value: ca.SX | None, what: str) -> ca.SX:
+    """Return `value` as a column of purely symbolic SX entries (empty if None)."""
+    if value is None:
+        return ca.SX(0, 1)
+    if isinstance(value, (list, tuple)):
+        value = ca.vertcat(*value) if value else ca.SX(0, 1)
+    if not isinstance(value, ca.SX):
+        raise DeclarationError(f"{what} must be a casadi.SX symbol vector, got {type(value).__name__}")
+    if value.numel() == 0:
+        return ca.SX(0, 1)
+    value = ca.vec(value)
+    if not value.is_valid_input():
+        raise DeclarationError(
+            f"{what} must consist of pure symbols (casadi.SX.sym), got the expression {value}"
+        )
+    names = [value[i].name() for i in range(value.numel())]
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise DeclarationError(f"{what} contains repeated symbols {dup}")
+    return value
+
+
+def as_expression_vector(value: ExprLike | None, what: str) -> ca.SX:
+    """Return `value` (an SX, a number, or a list of them) as an SX column (empty if None)."""
+    if value is None:
+        return ca.SX(0, 1)
+    if isinstance(value, (list, tuple)):
+        parts = [as_expression_vector(v, what) for v in value]
+        return ca.vertcat(*parts) if parts else ca.SX(0, 1)
+    if isinstance(value, (int, float, np.ndarray, ca.DM)):
+        value = ca.SX(ca.DM(value))
+    if isinstance(value, ca.MX):
+        raise DeclarationError(f"{what} must be built from casadi.SX symbols, not MX")
+    if not isinstance(value, ca.SX):
+        raise DeclarationError(f"{what} must be a casadi.SX expression, got {type(value).__name__}")
+    return ca.vec(value) if value.numel() else ca.SX(0, 1)
+
+
+def check_depends_only_on(expr: ca.SX, allowed: Sequence[ca.SX], what: str) -> None:
+    """Raise DeclarationError naming the foreign symbols if `expr` uses undeclared symbols."""
+    if expr.numel() == 0:
+        return
+    f = ca.Function("check", list(allowed), [expr], {"allow_free": True})
+    if f.has_free():
+        free = [str(s) for s in f.free_sx()]
+        raise DeclarationError(
+            f"{what} depends on undeclared symbols {free}; declare them as variables or "
+            f"parameters (expression: {_short(expr)})"
+        )
+
+
+def _short(expr: ca.SX, limit: int = 200) -> str:
+    text = str(expr)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def as_bounds(value: object, n: int, default: float, what: str) -> np.ndarray:
+    """Broadcast a bound to a float64 vector of length n; NaN raises, +-1e20 means infinity."""
+    if value is None:
+        arr = np.full(n, default, dtype=float)
+    else:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+        if arr.size == 1 and n != 1:
+            arr = np.full(n, float(arr[0]))
+        if arr.size != n:
+            raise DeclarationError(f"{what} must have {n} entries, got {arr.size}")
+        arr = arr.copy()
+    if np.isnan(arr).any():
+        raise DeclarationError(f"{what} contains NaN at index {int(np.flatnonzero(np.isnan(arr))[0])}")
+    arr[arr >= 1e20] = np.inf
+    arr[arr <= -1e20] = -np.inf
+    return arr
