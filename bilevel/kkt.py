@@ -45,7 +45,11 @@ class KKTSystem:
         stat, g, h = self.function(y, p, lam, nu)
         parts = [ca.norm_inf(stat)]
         if ll.n_g:
-            parts += [ca.mmax(ca.fmax(g, 0)), ca.mmax(ca.fmax(-lam, 0)), ca.mmax(ca.fabs(ca.fmin(lam, -g)))]
+            parts += [
+                ca.mmax(ca.fmax(g, 0)),
+                ca.mmax(ca.fmax(-lam, 0)),
+                ca.mmax(ca.fabs(ca.fmin(lam, -g))),
+            ]
         if ll.n_h:
             parts.append(ca.norm_inf(h))
         return ca.Function("kkt_residual", [y, p, lam, nu], [ca.mmax(ca.vertcat(*parts))])
@@ -62,7 +66,10 @@ def derive_kkt(ll: ConvexLowerLevel) -> KKTSystem:
         lagrangian = lagrangian + ca.dot(nu, ll.h)
     stationarity = ca.gradient(lagrangian, ll.y)
     fun = ca.Function(
-        f"{ll.name}_kkt", [ll.y, ll.p, lam, nu], [stationarity, ll.g, ll.h],
-        ["y", "p", "lam", "nu"], ["stationarity", "g", "h"],
+        f"{ll.name}_kkt",
+        [ll.y, ll.p, lam, nu],
+        [stationarity, ll.g, ll.h],
+        ["y", "p", "lam", "nu"],
+        ["stationarity", "g", "h"],
     )
     return KKTSystem(ll, fun)

@@ -60,14 +60,16 @@ class ConvexLowerLevel:
             )
         self.f = as_expression_vector(objective, f"{name}: objective")
         if self.f.numel() != 1:
-            raise DeclarationError(
-                f"{name}: objective must be a scalar, got shape {self.f.shape}"
-            )
+            raise DeclarationError(f"{name}: objective must be a scalar, got shape {self.f.shape}")
         self.g = as_expression_vector(inequalities, f"{name}: inequalities")
         self.h = as_expression_vector(equalities, f"{name}: equalities")
         self.inequality_names = _names(inequality_names, self.n_g, "g", name)
         self.equality_names = _names(equality_names, self.n_h, "h", name)
-        for label, expr in (("objective", self.f), ("inequalities", self.g), ("equalities", self.h)):
+        for label, expr in (
+            ("objective", self.f),
+            ("inequalities", self.g),
+            ("equalities", self.h),
+        ):
             check_depends_only_on(expr, [self.y, self.p], f"{name}: {label}")
         for i in range(self.n_h):
             if not ca.is_linear(self.h[i], self.y):
@@ -103,8 +105,11 @@ class ConvexLowerLevel:
     def functions(self) -> ca.Function:
         """(y, p) -> (f, g, h)."""
         return ca.Function(
-            f"{self.name}_fgh", [self.y, self.p], [self.f, self.g, self.h],
-            ["y", "p"], ["f", "g", "h"],
+            f"{self.name}_fgh",
+            [self.y, self.p],
+            [self.f, self.g, self.h],
+            ["y", "p"],
+            ["f", "g", "h"],
         )
 
     @cached_property
@@ -129,14 +134,17 @@ class ConvexLowerLevel:
         stacked vertically (n_g*n_y, n_y).
         """
         if not self.is_qcqp:
-            raise DeclarationError(f"{self.name}: quadratic data requested for a non-quadratic level")
+            raise DeclarationError(
+                f"{self.name}: quadratic data requested for a non-quadratic level"
+            )
         zero = ca.DM.zeros(self.n_y)
         hess_f = ca.hessian(self.f, self.y)[0]
         grad_f = ca.gradient(self.f, self.y)
         jac_g = ca.jacobian(self.g, self.y)
         hess_g = (
             ca.vertcat(*[ca.hessian(self.g[i], self.y)[0] for i in range(self.n_g)])
-            if self.n_g else ca.SX(0, self.n_y)
+            if self.n_g
+            else ca.SX(0, self.n_y)
         )
         jac_h = ca.jacobian(self.h, self.y)
         outs = [hess_f, grad_f, self.f, jac_g, self.g, hess_g, jac_h, self.h]

@@ -110,12 +110,17 @@ class MPCC:
         self.p0 = as_bounds(self.p0, self.n_p, 0.0, f"{self.name}: p0")
         if np.isinf(self.w0).any() or np.isinf(self.p0).any():
             raise DeclarationError(f"{self.name}: w0 and p0 must be finite")
-        for lo, hi, label in ((self.lbw, self.ubw, "w"), (self.lbg, self.ubg, "g"), (self.lbH, self.ubH, "H")):
+        for lo, hi, label in (
+            (self.lbw, self.ubw, "w"),
+            (self.lbg, self.ubg, "g"),
+            (self.lbH, self.ubH, "H"),
+        ):
             bad = np.flatnonzero(lo > hi)
             if bad.size:
                 i = int(bad[0])
                 raise DeclarationError(
-                    f"{self.name}: lower bound of {label}[{i}] = {lo[i]} exceeds upper bound {hi[i]}"
+                    f"{self.name}: lower bound of {label}[{i}] = {lo[i]} exceeds "
+                    f"upper bound {hi[i]}"
                 )
         if np.any(self.ubG != INF):
             i = int(np.flatnonzero(self.ubG != INF)[0])
@@ -143,8 +148,11 @@ class MPCC:
     def functions(self) -> ca.Function:
         """(w, p) -> (f, g, G, H), numeric evaluation of the model."""
         return ca.Function(
-            f"{self.name}_eval", [self.w, self.p], [self.f, self.g, self.G, self.H],
-            ["w", "p"], ["f", "g", "G", "H"],
+            f"{self.name}_eval",
+            [self.w, self.p],
+            [self.f, self.g, self.G, self.H],
+            ["w", "p"],
+            ["f", "g", "G", "H"],
         )
 
     def evaluate(self, w: np.ndarray, p: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -172,8 +180,10 @@ class MPCC:
         w = np.asarray(w, dtype=float).ravel()
         val = self.evaluate(w, p)
         parts = [
-            np.maximum(self.lbw - w, 0), np.maximum(w - self.ubw, 0),
-            np.maximum(self.lbg - val["g"], 0), np.maximum(val["g"] - self.ubg, 0),
+            np.maximum(self.lbw - w, 0),
+            np.maximum(w - self.ubw, 0),
+            np.maximum(self.lbg - val["g"], 0),
+            np.maximum(val["g"] - self.ubg, 0),
         ]
         G, H = val["G"], val["H"]
         sign_G = np.array([k is not PairKind.BOX for k in self.kinds], dtype=bool)
@@ -181,7 +191,9 @@ class MPCC:
             parts.append(np.where(sign_G, np.maximum(self.lbG - G, 0), 0.0))
             parts.append(np.where(np.isfinite(self.lbH), np.maximum(self.lbH - H, 0), 0.0))
             parts.append(np.where(np.isfinite(self.ubH), np.maximum(H - self.ubH, 0), 0.0))
-        allv = np.concatenate([np.nan_to_num(q, nan=np.inf) for q in parts]) if parts else np.zeros(0)
+        allv = (
+            np.concatenate([np.nan_to_num(q, nan=np.inf) for q in parts]) if parts else np.zeros(0)
+        )
         return float(allv.max()) if allv.size else 0.0
 
     # --- canonical form ----------------------------------------------------------------------
@@ -201,7 +213,11 @@ class MPCC:
 
 
 def pair_residuals(
-    G: np.ndarray, H: np.ndarray, lbG: np.ndarray, lbH: np.ndarray, ubH: np.ndarray,
+    G: np.ndarray,
+    H: np.ndarray,
+    lbG: np.ndarray,
+    lbH: np.ndarray,
+    ubH: np.ndarray,
     kinds: list[PairKind],
 ) -> np.ndarray:
     res = np.zeros(len(kinds))
@@ -267,8 +283,12 @@ def _canonicalize(m: MPCC) -> CanonicalMPCC:
     G_list, H_list, g_extra, lbg_extra, ubg_extra = [], [], [], [], []
     lbw, ubw = m.lbw.copy(), m.ubw.copy()
     box_lift = [
-        i for i, k in enumerate(m.kinds)
-        if k is PairKind.BOX and np.isfinite(m.lbH[i]) and np.isfinite(m.ubH[i]) and m.lbH[i] < m.ubH[i]
+        i
+        for i, k in enumerate(m.kinds)
+        if k is PairKind.BOX
+        and np.isfinite(m.lbH[i])
+        and np.isfinite(m.ubH[i])
+        and m.lbH[i] < m.ubH[i]
     ]
     a = ca.SX.sym("lift_pos", len(box_lift))
     b = ca.SX.sym("lift_neg", len(box_lift))
@@ -318,9 +338,15 @@ def _canonicalize(m: MPCC) -> CanonicalMPCC:
     ubz = np.concatenate([ubw, np.full(n_l, INF)])
     g = ca.vertcat(m.g, *g_extra) if g_extra else m.g
     return CanonicalMPCC(
-        source=m, z=z, p=m.p, f=m.f, g=g,
-        lbg=np.concatenate([m.lbg, lbg_extra]), ubg=np.concatenate([m.ubg, ubg_extra]),
-        lbz=lbz, ubz=ubz,
+        source=m,
+        z=z,
+        p=m.p,
+        f=m.f,
+        g=g,
+        lbg=np.concatenate([m.lbg, lbg_extra]),
+        ubg=np.concatenate([m.ubg, ubg_extra]),
+        lbz=lbz,
+        ubz=ubz,
         G=ca.vertcat(*G_list) if G_list else ca.SX(0, 1),
         H=ca.vertcat(*H_list) if H_list else ca.SX(0, 1),
         n_lifted=n_l,
@@ -328,8 +354,24 @@ def _canonicalize(m: MPCC) -> CanonicalMPCC:
 
 
 # --- CasADi-JSON --------------------------------------------------------------------------------
-_JSON_KEYS = ("w", "lbw", "ubw", "w0", "p", "p0", "f_fun", "g_fun", "lbg", "ubg",
-              "G_fun", "H_fun", "lbG", "ubG", "lbH", "ubH")
+_JSON_KEYS = (
+    "w",
+    "lbw",
+    "ubw",
+    "w0",
+    "p",
+    "p0",
+    "f_fun",
+    "g_fun",
+    "lbg",
+    "ubg",
+    "G_fun",
+    "H_fun",
+    "lbG",
+    "ubG",
+    "lbH",
+    "ubH",
+)
 
 
 def _bounds_from_json(data: dict, key: str, path: Path) -> np.ndarray:
@@ -371,7 +413,9 @@ def load_json(path: str | Path) -> MPCC:
     except Exception:
         p = ca.SX(0, 1)
     if p.numel():
-        raise MPCCFormatError(f"{path}: parametric JSON MPCCs are not supported (p has {p.numel()})")
+        raise MPCCFormatError(
+            f"{path}: parametric JSON MPCCs are not supported (p has {p.numel()})"
+        )
     exprs = {}
     for key in ("f_fun", "g_fun", "G_fun", "H_fun"):
         fn = fun(key)
@@ -385,12 +429,21 @@ def load_json(path: str | Path) -> MPCC:
             )
         exprs[key] = fn(w)
     return MPCC(
-        w=w, f=exprs["f_fun"], g=exprs["g_fun"], G=exprs["G_fun"], H=exprs["H_fun"],
-        lbw=lbw, ubw=_bounds_from_json(data, "ubw", path),
-        lbg=_bounds_from_json(data, "lbg", path), ubg=_bounds_from_json(data, "ubg", path),
-        lbG=_bounds_from_json(data, "lbG", path), ubG=_bounds_from_json(data, "ubG", path),
-        lbH=_bounds_from_json(data, "lbH", path), ubH=_bounds_from_json(data, "ubH", path),
-        w0=_bounds_from_json(data, "w0", path), name=path.name.split(".")[0],
+        w=w,
+        f=exprs["f_fun"],
+        g=exprs["g_fun"],
+        G=exprs["G_fun"],
+        H=exprs["H_fun"],
+        lbw=lbw,
+        ubw=_bounds_from_json(data, "ubw", path),
+        lbg=_bounds_from_json(data, "lbg", path),
+        ubg=_bounds_from_json(data, "ubg", path),
+        lbG=_bounds_from_json(data, "lbG", path),
+        ubG=_bounds_from_json(data, "ubG", path),
+        lbH=_bounds_from_json(data, "lbH", path),
+        ubH=_bounds_from_json(data, "ubH", path),
+        w0=_bounds_from_json(data, "w0", path),
+        name=path.name.split(".")[0],
         meta={"file": str(path)},
     )
 
@@ -409,12 +462,21 @@ def save_json(m: MPCC, path: str | Path) -> None:
         return ca.Function(name, [w], [expr]).serialize()
 
     data = {
-        "w": w.serialize(), "lbw": _finite_list(m.lbw), "ubw": _finite_list(m.ubw),
-        "w0": _finite_list(m.w0), "p": ca.SX(0, 1).serialize(), "p0": [],
-        "f_fun": ser(m.f, "f"), "g_fun": ser(m.g, "g") if m.n_g else None,
-        "lbg": _finite_list(m.lbg), "ubg": _finite_list(m.ubg),
-        "G_fun": ser(m.G, "G"), "H_fun": ser(m.H, "H"),
-        "lbG": _finite_list(m.lbG), "ubG": _finite_list(m.ubG),
-        "lbH": _finite_list(m.lbH), "ubH": _finite_list(m.ubH),
+        "w": w.serialize(),
+        "lbw": _finite_list(m.lbw),
+        "ubw": _finite_list(m.ubw),
+        "w0": _finite_list(m.w0),
+        "p": ca.SX(0, 1).serialize(),
+        "p0": [],
+        "f_fun": ser(m.f, "f"),
+        "g_fun": ser(m.g, "g") if m.n_g else None,
+        "lbg": _finite_list(m.lbg),
+        "ubg": _finite_list(m.ubg),
+        "G_fun": ser(m.G, "G"),
+        "H_fun": ser(m.H, "H"),
+        "lbG": _finite_list(m.lbG),
+        "ubG": _finite_list(m.ubG),
+        "lbH": _finite_list(m.lbH),
+        "ubH": _finite_list(m.ubH),
     }
     Path(path).write_text(json.dumps(data))

@@ -204,13 +204,24 @@ def check_slater(
     nonaffine = [i for i in range(ll.n_g) if not ca.is_linear(ll.g[i], ll.y)]
     affine = [i for i in range(ll.n_g) if i not in nonaffine]
     s = ca.SX.sym("s")
-    cons = [ll.g[i] - s for i in nonaffine] + [ll.g[i] for i in affine] + [ll.h[i] for i in range(ll.n_h)]
+    cons = (
+        [ll.g[i] - s for i in nonaffine]
+        + [ll.g[i] for i in affine]
+        + [ll.h[i] for i in range(ll.n_h)]
+    )
     lbg = [-np.inf] * (len(nonaffine) + len(affine)) + [0.0] * ll.n_h
     ubg = [0.0] * (len(nonaffine) + len(affine) + ll.n_h)
     x = ca.vertcat(ll.y, s)
-    nlp = {"x": x, "p": ll.p, "f": s + 1e-8 * ca.sumsqr(ll.y), "g": ca.vertcat(*cons) if cons else ca.SX(0, 1)}
+    nlp = {
+        "x": x,
+        "p": ll.p,
+        "f": s + 1e-8 * ca.sumsqr(ll.y),
+        "g": ca.vertcat(*cons) if cons else ca.SX(0, 1),
+    }
     solver = ca.nlpsol(
-        "phase1", "ipopt", nlp,
+        "phase1",
+        "ipopt",
+        nlp,
         {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10},
     )
     lbx = [-np.inf] * ll.n_y + [-1.0]
@@ -222,9 +233,8 @@ def check_slater(
         y_val = np.array(sol["x"][:-1]).ravel()
         gval = np.array(ll.functions(y_val, p_val)[1]).ravel()
         hval = np.array(ll.functions(y_val, p_val)[2]).ravel()
-        feas = (
-            (not affine or gval[affine].max() <= 1e-7)
-            and (not ll.n_h or np.abs(hval).max() <= 1e-7)
+        feas = (not affine or gval[affine].max() <= 1e-7) and (
+            not ll.n_h or np.abs(hval).max() <= 1e-7
         )
         margin = -float(gval[nonaffine].max()) if nonaffine else (0.0 if feas else -np.inf)
         margins.append(margin if ok else -np.inf)
@@ -233,7 +243,9 @@ def check_slater(
             failed.append(k)
         del s_val
     return SlaterResult(
-        holds=not failed, margins=margins, failed_samples=failed,
+        holds=not failed,
+        margins=margins,
+        failed_samples=failed,
         nonaffine=[ll.inequality_names[i] for i in nonaffine],
     )
 
@@ -253,7 +265,9 @@ def check_licq(
     gval = gval.ravel()
     active_idx = [i for i in range(ll.n_g) if abs(gval[i]) <= active_tol]
     names = [ll.inequality_names[i] for i in active_idx] + list(ll.equality_names)
-    rows = np.vstack([jg[active_idx, :].reshape(len(active_idx), ll.n_y), jh.reshape(ll.n_h, ll.n_y)])
+    rows = np.vstack(
+        [jg[active_idx, :].reshape(len(active_idx), ll.n_y), jh.reshape(ll.n_h, ll.n_y)]
+    )
     if rows.shape[0] == 0:
         return LICQResult(True, [], 0, [])
     u, sv, vt = np.linalg.svd(rows)
@@ -279,7 +293,11 @@ def check_lower_level(
     warn: bool = True,
 ) -> QualificationReport:
     """Run every check; emit a QualificationWarning per failed qualification (if `warn`)."""
-    conv = check_convexity(ll, parameter_samples, seed) if parameter_samples is not None else ll.convexity
+    conv = (
+        check_convexity(ll, parameter_samples, seed)
+        if parameter_samples is not None
+        else ll.convexity
+    )
     min_eig = conv.min_objective_eigenvalue
     strongly = bool(np.isfinite(min_eig) and min_eig > EIG_TOL)
     slater = check_slater(ll, parameter_samples, seed)

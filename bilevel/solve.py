@@ -54,12 +54,16 @@ _DEFAULT_NLP_OPTIONS: dict[str, dict[str, Any]] = {
 
 
 def build_nlp_solver(
-    nlp: RelaxedNLP, backend: str = "ipopt", options: dict[str, Any] | None = None,
+    nlp: RelaxedNLP,
+    backend: str = "ipopt",
+    options: dict[str, Any] | None = None,
     name: str = "bilevel_nlp",
 ) -> ca.Function:
     """A CasADi nlpsol for `nlp` with backend defaults overridden by `options`."""
     if backend not in NLP_BACKENDS:
-        raise UnknownStrategyError(f"unknown NLP backend {backend!r}; available: {list(NLP_BACKENDS)}")
+        raise UnknownStrategyError(
+            f"unknown NLP backend {backend!r}; available: {list(NLP_BACKENDS)}"
+        )
     opts = dict(_DEFAULT_NLP_OPTIONS[backend])
     for key, value in (options or {}).items():
         if isinstance(value, dict) and isinstance(opts.get(key), dict):
@@ -145,7 +149,9 @@ class MPCCSolver:
         self.feas_tol = float(feas_tol)
         self.canonical: CanonicalMPCC = mpcc.canonical()
         self.relaxed: RelaxedNLP = self.strategy.relax(self.canonical)
-        self.solver = build_nlp_solver(self.relaxed, nlp, nlp_options, name=f"{mpcc.name}_{strategy}")
+        self.solver = build_nlp_solver(
+            self.relaxed, nlp, nlp_options, name=f"{mpcc.name}_{strategy}"
+        )
         cm = self.canonical
         self._pairs = ca.Function("pairs", [cm.z, cm.p], [cm.G, cm.H])
         self._nlp_options = nlp_options
@@ -164,9 +170,16 @@ class MPCCSolver:
         if self._polish_solver is None:
             cm = self.canonical
             nlp = RelaxedNLP(
-                x=cm.z, p=ca.vertcat(cm.p, ca.SX.sym("unused")), f=cm.f,
-                g=ca.vertcat(cm.g, cm.G, cm.H), lbx=cm.lbz, ubx=cm.ubz,
-                lbg=np.zeros(0), ubg=np.zeros(0), n_z=int(cm.z.numel()), extra_x0=np.zeros(0),
+                x=cm.z,
+                p=ca.vertcat(cm.p, ca.SX.sym("unused")),
+                f=cm.f,
+                g=ca.vertcat(cm.g, cm.G, cm.H),
+                lbx=cm.lbz,
+                ubx=cm.ubz,
+                lbg=np.zeros(0),
+                ubg=np.zeros(0),
+                n_z=int(cm.z.numel()),
+                extra_x0=np.zeros(0),
             )
             self._polish_solver = build_nlp_solver(
                 nlp, self.backend, self._nlp_options, name=f"{self.mpcc.name}_polish"
@@ -227,8 +240,14 @@ class MPCCSolver:
         last_good: tuple | None = None
         for sigma in self.strategy.schedule():
             t0 = time.perf_counter()
-            args = {"x0": x, "p": np.append(p_val, sigma), "lbx": nlp.lbx, "ubx": nlp.ubx,
-                    "lbg": nlp.lbg, "ubg": nlp.ubg}
+            args = {
+                "x0": x,
+                "p": np.append(p_val, sigma),
+                "lbx": nlp.lbx,
+                "ubx": nlp.ubx,
+                "lbg": nlp.lbg,
+                "ubg": nlp.ubg,
+            }
             if lam_x is not None:
                 args["lam_x0"] = lam_x
             if lam_g is not None:
@@ -244,10 +263,17 @@ class MPCCSolver:
                 lam_x = np.array(sol["lam_x"]).ravel()
                 lam_g = np.array(sol["lam_g"]).ravel()
             res = self._canonical_residual(x[: nlp.n_z], p_val)
-            history.append(HomotopyStep(
-                float(sigma), str(stats.get("return_status", "")), ok, it, float(sol["f"]), res,
-                time.perf_counter() - t0,
-            ))
+            history.append(
+                HomotopyStep(
+                    float(sigma),
+                    str(stats.get("return_status", "")),
+                    ok,
+                    it,
+                    float(sol["f"]),
+                    res,
+                    time.perf_counter() - t0,
+                )
+            )
             if ok:
                 last_good = (x.copy(), lam_x.copy(), lam_g.copy())
             if res <= self.strategy.options.comp_tol and ok:
@@ -274,10 +300,22 @@ class MPCCSolver:
         else:
             status = "not_converged"
         return MPCCResult(
-            w=w, objective=f_val, status=status, success=success, iterations=iterations,
-            wall_time_s=time.perf_counter() - t_start, complementarity_residual=comp,
-            constraint_violation=viol, strategy=self.strategy.name, nlp=self.backend,
-            history=history, polished=polished, x=x, lam_x=lam_x, lam_g=lam_g, z=z,
+            w=w,
+            objective=f_val,
+            status=status,
+            success=success,
+            iterations=iterations,
+            wall_time_s=time.perf_counter() - t_start,
+            complementarity_residual=comp,
+            constraint_violation=viol,
+            strategy=self.strategy.name,
+            nlp=self.backend,
+            history=history,
+            polished=polished,
+            x=x,
+            lam_x=lam_x,
+            lam_g=lam_g,
+            z=z,
         )
 
     def _try_polish(self, z: np.ndarray, p_val: np.ndarray) -> tuple[np.ndarray | None, int]:
@@ -287,11 +325,17 @@ class MPCCSolver:
         n = cm.n_comp
         g_is_zero = G <= H
         lb_pairs = np.zeros(2 * n)
-        ub_pairs = np.concatenate([np.where(g_is_zero, 0.0, np.inf), np.where(g_is_zero, np.inf, 0.0)])
+        ub_pairs = np.concatenate(
+            [np.where(g_is_zero, 0.0, np.inf), np.where(g_is_zero, np.inf, 0.0)]
+        )
         solver = self._polish()
         sol = solver(
-            x0=z, p=np.append(p_val, 0.0), lbx=cm.lbz, ubx=cm.ubz,
-            lbg=np.concatenate([cm.lbg, lb_pairs]), ubg=np.concatenate([cm.ubg, ub_pairs]),
+            x0=z,
+            p=np.append(p_val, 0.0),
+            lbx=cm.lbz,
+            ubx=cm.ubz,
+            lbg=np.concatenate([cm.lbg, lb_pairs]),
+            ubg=np.concatenate([cm.ubg, ub_pairs]),
         )
         stats = solver.stats()
         it = int(stats.get("iter_count", 0))
@@ -305,8 +349,10 @@ class MPCCSolver:
         ok_feas = m.constraint_violation(w_new, p_val) <= self.feas_tol
         if ok_feas and f_new <= f_old + 1e-6 * max(1.0, abs(f_old)):
             return z_new, it
-        old_ok = (m.complementarity_residual(w_old, p_val) <= self.feas_tol
-                  and m.constraint_violation(w_old, p_val) <= self.feas_tol)
+        old_ok = (
+            m.complementarity_residual(w_old, p_val) <= self.feas_tol
+            and m.constraint_violation(w_old, p_val) <= self.feas_tol
+        )
         return (None if old_ok else z_new if ok_feas else None), it
 
 

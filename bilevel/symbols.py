@@ -19,7 +19,9 @@ def as_symbol_vector(value: ca.SX | None, what: str) -> ca.SX:
     if isinstance(value, (list, tuple)):
         value = ca.vertcat(*value) if value else ca.SX(0, 1)
     if not isinstance(value, ca.SX):
-        raise DeclarationError(f"{what} must be a casadi.SX symbol vector, got {type(value).__name__}")
+        raise DeclarationError(
+            f"{what} must be a casadi.SX symbol vector, got {type(value).__name__}"
+        )
     if value.numel() == 0:
         return ca.SX(0, 1)
     value = ca.vec(value)
@@ -80,7 +82,9 @@ def as_bounds(value: object, n: int, default: float, what: str) -> np.ndarray:
             raise DeclarationError(f"{what} must have {n} entries, got {arr.size}")
         arr = arr.copy()
     if np.isnan(arr).any():
-        raise DeclarationError(f"{what} contains NaN at index {int(np.flatnonzero(np.isnan(arr))[0])}")
+        raise DeclarationError(
+            f"{what} contains NaN at index {int(np.flatnonzero(np.isnan(arr))[0])}"
+        )
     arr[arr >= 1e20] = np.inf
     arr[arr <= -1e20] = -np.inf
     return arr

@@ -34,8 +34,13 @@ class Direct:
         n = cm.n_comp
         lb = np.zeros(n) if self.options.product_equality else np.full(n, -np.inf)
         return relaxed_nlp(
-            cm, split_sign_conditions(cm), sigma, objective=cm.f,
-            comp_rows=cm.G * cm.H, comp_lb=lb, comp_ub=np.zeros(n),
+            cm,
+            split_sign_conditions(cm),
+            sigma,
+            objective=cm.f,
+            comp_rows=cm.G * cm.H,
+            comp_lb=lb,
+            comp_ub=np.zeros(n),
         )
 
     def schedule(self) -> list[float]:

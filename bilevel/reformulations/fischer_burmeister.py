@@ -27,8 +27,13 @@ class FischerBurmeister:
         phi = G + H - ca.sqrt(G**2 + H**2 + 2 * sigma)
         n = cm.n_comp
         return relaxed_nlp(
-            cm, split_sign_conditions(cm), sigma, objective=cm.f,
-            comp_rows=phi, comp_lb=np.zeros(n), comp_ub=np.zeros(n),
+            cm,
+            split_sign_conditions(cm),
+            sigma,
+            objective=cm.f,
+            comp_rows=phi,
+            comp_lb=np.zeros(n),
+            comp_ub=np.zeros(n),
         )
 
     def schedule(self) -> list[float]:

@@ -41,15 +41,28 @@ class Penalty:
         products = cm.G * cm.H
         if self.options.mode == "l1":
             return relaxed_nlp(
-                cm, signs, sigma, objective=cm.f + ca.sum1(products) / sigma,
-                comp_rows=ca.SX(0, 1), comp_lb=np.zeros(0), comp_ub=np.zeros(0),
+                cm,
+                signs,
+                sigma,
+                objective=cm.f + ca.sum1(products) / sigma,
+                comp_rows=ca.SX(0, 1),
+                comp_lb=np.zeros(0),
+                comp_ub=np.zeros(0),
             )
         s = ca.SX.sym("elastic")
         n = cm.n_comp
         return relaxed_nlp(
-            cm, signs, sigma, objective=cm.f + s / sigma,
-            comp_rows=products - s, comp_lb=np.full(n, -np.inf), comp_ub=np.zeros(n),
-            extra_x=s, extra_lb=np.zeros(1), extra_ub=np.full(1, np.inf), extra_x0=np.ones(1),
+            cm,
+            signs,
+            sigma,
+            objective=cm.f + s / sigma,
+            comp_rows=products - s,
+            comp_lb=np.full(n, -np.inf),
+            comp_ub=np.zeros(n),
+            extra_x=s,
+            extra_lb=np.zeros(1),
+            extra_ub=np.full(1, np.inf),
+            extra_x0=np.ones(1),
         )
 
     def schedule(self) -> list[float]:

@@ -18,15 +18,22 @@ from .base import HomotopyOptions, RelaxedNLP, relaxed_nlp, split_sign_condition
 @dataclass
 class Scholtes:
     name = "scholtes"
-    description = "Scholtes relaxation G_i*H_i <= sigma with homotopy sigma_0 -> sigma_N (factor kappa)"
+    description = (
+        "Scholtes relaxation G_i*H_i <= sigma with homotopy sigma_0 -> sigma_N (factor kappa)"
+    )
     options: HomotopyOptions = field(default_factory=HomotopyOptions)
 
     def relax(self, cm: CanonicalMPCC) -> RelaxedNLP:
         sigma = ca.SX.sym("sigma")
         n = cm.n_comp
         return relaxed_nlp(
-            cm, split_sign_conditions(cm), sigma, objective=cm.f,
-            comp_rows=cm.G * cm.H - sigma, comp_lb=np.full(n, -np.inf), comp_ub=np.zeros(n),
+            cm,
+            split_sign_conditions(cm),
+            sigma,
+            objective=cm.f,
+            comp_rows=cm.G * cm.H - sigma,
+            comp_lb=np.full(n, -np.inf),
+            comp_ub=np.zeros(n),
         )
 
     def schedule(self) -> list[float]:
