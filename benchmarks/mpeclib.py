@@ -102,9 +102,24 @@ def load_problem(data: Path, name: str, corrections: list[dict[str, str]] | None
         else:
             raise ValueError(f"{name}: unknown correction kind {row['kind']!r}")
     return MPCC(
-        w=m.w, f=f, G=m.G, H=m.H, g=m.g, p=m.p, lbw=lbw, ubw=np.minimum(m.ubw, np.inf),
-        lbg=m.lbg, ubg=m.ubg, lbG=m.lbG, ubG=m.ubG, lbH=m.lbH, ubH=m.ubH, w0=m.w0, p0=m.p0,
-        name=m.name, meta={**m.meta, "corrected": True},
+        w=m.w,
+        f=f,
+        G=m.G,
+        H=m.H,
+        g=m.g,
+        p=m.p,
+        lbw=lbw,
+        ubw=np.minimum(m.ubw, np.inf),
+        lbg=m.lbg,
+        ubg=m.ubg,
+        lbG=m.lbG,
+        ubG=m.ubG,
+        lbH=m.lbH,
+        ubH=m.ubH,
+        w0=m.w0,
+        p0=m.p0,
+        name=m.name,
+        meta={**m.meta, "corrected": True},
     )
 
 
@@ -253,9 +268,7 @@ def run_all(tasks: list[dict[str, Any]], jobs: int, hard_limit: float | None) ->
                     msg = conn.recv()
                 except EOFError:
                     msg = {"error": "worker exited without a result"}
-                row = (
-                    _failed_row(task, "error", elapsed, msg["error"]) if "error" in msg else msg
-                )
+                row = _failed_row(task, "error", elapsed, msg["error"]) if "error" in msg else msg
                 proc.join(5)
             elif not proc.is_alive():
                 row = _failed_row(task, "crashed", elapsed, f"exit code {proc.exitcode}")
@@ -320,6 +333,7 @@ def _fmt(v: Any, digits: int = 7) -> str:
 
 def write_markdown(path: Path, result: dict[str, Any]) -> None:
     cfg, summary, rows = result["config"], result["summary"], result["rows"]
+    mode = "with corrections.csv applied" if cfg["corrections"] else "as stored"
     lines = [
         "# MPECLib benchmark",
         "",
@@ -327,7 +341,7 @@ def write_markdown(path: Path, result: dict[str, Any]) -> None:
         "",
         f"    {cfg['command']}",
         "",
-        f"Data: `{cfg['data']}`, files {'with corrections.csv applied' if cfg['corrections'] else 'as stored'};"
+        f"Data: `{cfg['data']}`, files {mode};"
         f" time limit {cfg['time_limit']} s per run; multistart {cfg['multistart']};"
         f" {cfg['jobs']} parallel jobs; total wall time {result['wall_time_s']:.0f} s.",
         "",
@@ -475,8 +489,15 @@ def main(argv: list[str] | None = None) -> int:
         t, a = s["trusted"], s["all"]
         log.info(
             "%-24s trusted %d/%d (%s) median %.2fs | all %d/%d (%s) median %.2fs",
-            label, t["solved"], t["n"], _pct(t["fraction_solved"]), t["median_time_s"] or 0,
-            a["solved"], a["n"], _pct(a["fraction_solved"]), a["median_time_s"] or 0,
+            label,
+            t["solved"],
+            t["n"],
+            _pct(t["fraction_solved"]),
+            t["median_time_s"] or 0,
+            a["solved"],
+            a["n"],
+            _pct(a["fraction_solved"]),
+            a["median_time_s"] or 0,
         )
     print(text)
     return 0
