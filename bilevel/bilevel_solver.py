@@ -1,0 +1,145 @@
+"""Solve a BilevelProblem through its KKT-reformulated MPCC, with certificates.
+
+`BilevelSolver` builds the MPCC and the MPCC solver once; `solve(parameter_values, ...)` can be
+called again and again with new parameters and warm starts (the MPC use case), and every result
+carries a certificate that re-solves each lower level independently (`bilevel.verify`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .problem import BilevelProblem, LowerLevelHandle
+from .solve import MPCCResult, MPCCSolver
+from .verify import Certificate, certify_lower_level
+
+
+@dataclass
+class BilevelResult:
+    """A solved bilevel problem: values of any expression, lower-level parts, certificate."""
+
+    problem: BilevelProblem
+    mpcc_result: MPCCResult
+    parameter_values: np.ndarray
+    certificate: Certificate | None
+    _value_fun: Any = None
+
+    @property
+    def w(self) -> np.ndarray:
+        return self.mpcc_result.w
+
+    @property
+    def success(self) -> bool:
+        return self.mpcc_result.success
+
+    @property
+    def status(self) -> str:
+        return self.mpcc_result.status
+
+    @property
+    def objective(self) -> float:
+        return self.mpcc_result.objective
+
+    def value(self, expr: ca.SX | float) -> np.ndarray | float:
+        """Evaluate an expression of upper-level variables, parameters and lower-level symbols."""
+        prob = self.problem
+        fun = ca.Function("value", [prob.decision_vector(), prob.p], [ca.SX(expr)])
+        out = np.array(fun(self.w, self.parameter_values), dtype=float)
+        return float(out[0, 0]) if out.size == 1 else out.ravel()
+
+    def lower_level(self, handle: LowerLevelHandle) -> dict[str, np.ndarray]:
+        """y, lam, nu and the parameters of one lower-level instance."""
+        return {
+            "y": np.atleast_1d(self.value(handle.y)) if handle.y.numel() else np.zeros(0),
+            "lam": np.atleast_1d(self.value(handle.lam)) if handle.lam.numel() else np.zeros(0),
+            "nu": np.atleast_1d(self.value(handle.nu)) if handle.nu.numel() else np.zeros(0),
+            "p": np.atleast_1d(self.value(handle.parameters))
+            if handle.parameters.numel()
+            else np.zeros(0),
+        }
+
+
+class BilevelSolver:
+    """Build once, solve many: KKT reformulation + MPCC strategy + NLP backend.
+
+    Args mirror `MPCCSolver`; `certify=True` re-solves every lower level after each solve.
+    """
+
+    def __init__(
+        self,
+        problem: BilevelProblem,
+        strategy: str = "scholtes",
+        nlp: str = "ipopt",
+        strategy_options: Any = None,
+        nlp_options: dict[str, Any] | None = None,
+        certify: bool = True,
+    ) -> None:
+        t0 = time.perf_counter()
+        self.problem = problem
+        self.mpcc = problem.to_mpcc()
+        self.mpcc_solver = MPCCSolver(self.mpcc, strategy, nlp, strategy_options, nlp_options)
+        self.certify = certify
+        handles = problem.lower_levels
+        self._ll_args = ca.Function(
+            "ll_args",
+            [problem.decision_vector(), problem.p],
+            [ca.vertcat(h.y, h.parameters) for h in handles] if handles else [ca.SX(0, 1)],
+        )
+        self.build_time_s = time.perf_counter() - t0
+
+    def solve(
+        self,
+        parameter_values: object = None,
+        w0: np.ndarray | dict | None = None,
+        *,
+        warm: BilevelResult | None = None,
+        **kwargs: Any,
+    ) -> BilevelResult:
+        """Solve at `parameter_values` (default: declared values) from `w0` or a warm result."""
+        prob = self.problem
+        p = prob.p0 if parameter_values is None else np.asarray(parameter_values, dtype=float)
+        p = p.ravel()
+        if isinstance(w0, dict):
+            w0 = prob.initial_guess(w0)
+        res = self.mpcc_solver.solve(
+            p, w0, warm=None if warm is None else warm.mpcc_result, **kwargs
+        )
+        cert = self.certificate(res.w, p, res) if self.certify else None
+        return BilevelResult(prob, res, p, cert)
+
+    def certificate(self, w: np.ndarray, p: np.ndarray, res: MPCCResult) -> Certificate:
+        cert = Certificate(res.complementarity_residual, res.constraint_violation)
+        handles = self.problem.lower_levels
+        if not handles:
+            return cert
+        args = self._ll_args(w, p)
+        args = [args] if len(handles) == 1 else args
+        for h, a in zip(handles, args, strict=True):
+            a = np.array(a).ravel()
+            n_y = h.lower_level.n_y
+            cert.lower_levels.append(
+                certify_lower_level(h.lower_level, a[:n_y], a[n_y:], name=h.name)
+            )
+        return cert
+
+
+def solve(
+    problem: BilevelProblem,
+    strategy: str = "scholtes",
+    nlp: str = "ipopt",
+    *,
+    strategy_options: Any = None,
+    nlp_options: dict[str, Any] | None = None,
+    parameter_values: object = None,
+    warm_start: np.ndarray | dict | None = None,
+    certify: bool = True,
+    **kwargs: Any,
+) -> BilevelResult:
+    """One-shot: build a BilevelSolver and solve once."""
+    solver = BilevelSolver(problem, strategy, nlp, strategy_options, nlp_options, certify)
+    return solver.solve(parameter_values, warm_start, **kwargs)

@@ -1,0 +1,289 @@
+"""A bilevel problem: an upper level with any number of attached convex lower levels.
+
+    min_{x, y_k}  F(x, y, lam)  s.t.  lb <= c(x, y, lam; p) <= ub,  lbx <= x <= ubx,
+                  y_k in argmin { f_k(y, q_k) : g_k(y, q_k) <= 0, h_k(y, q_k) = 0 },
+                  q_k = Q_k(x, y)
+
+Each lower level is attached with an expression of upper-level quantities as its parameters; its
+variables y_k and multipliers (lam_k, nu_k) become symbols the upper level may use (as
+BilevelJuMP's `DualOf`). `to_mpcc()` replaces every lower level by its KKT system, derived once per
+distinct lower level and applied to each instance's arguments, which keeps building N x T
+instances cheap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from .errors import DeclarationError
+from .kkt import KKTSystem, derive_kkt
+from .lower_level import ConvexLowerLevel
+from .mpcc import MPCC
+from .symbols import ExprLike, as_bounds, as_expression_vector, as_symbol_vector
+
+if TYPE_CHECKING:
+    pass
+
+
+@dataclass
+class LowerLevelHandle:
+    """One attached instance of a lower level: its symbols in the upper level."""
+
+    name: str
+    lower_level: ConvexLowerLevel
+    parameters: ca.SX  # expression of upper-level quantities, size n_p
+    y: ca.SX  # the instance's variables (upper-level decision variables)
+    lam: ca.SX  # inequality multipliers (>= 0), one per row of g
+    nu: ca.SX  # equality multipliers (free), one per row of h
+    y_init: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def dual(self, constraint: str | int) -> ca.SX:
+        """The multiplier of a named (or indexed) lower-level constraint, like `DualOf`."""
+        ll = self.lower_level
+        if isinstance(constraint, int):
+            if not 0 <= constraint < ll.n_g:
+                raise DeclarationError(f"{self.name}: no inequality with index {constraint}")
+            return self.lam[constraint]
+        if constraint in ll.inequality_names:
+            return self.lam[ll.inequality_names.index(constraint)]
+        if constraint in ll.equality_names:
+            return self.nu[ll.equality_names.index(constraint)]
+        raise DeclarationError(
+            f"{self.name}: no constraint named {constraint!r}; known: "
+            f"{ll.inequality_names + ll.equality_names}"
+        )
+
+
+class BilevelProblem:
+    """Upper level (variables, objective, constraints, parameters) plus lower levels.
+
+    Build it incrementally (`variable`, `parameter`, `minimize`, `subject_to`,
+    `add_lower_level`) or pass `upper_variables`, `objective` and `constraints` at once.
+    """
+
+    def __init__(
+        self,
+        upper_variables: ca.SX | None = None,
+        objective: ExprLike | None = None,
+        constraints: list[ExprLike] | None = None,
+        *,
+        parameters: ca.SX | None = None,
+        lbx: object = None,
+        ubx: object = None,
+        x0: object = None,
+        parameter_values: object = None,
+        name: str = "bilevel",
+    ) -> None:
+        self.name = name
+        self._x: list[ca.SX] = []
+        self._lbx: list[np.ndarray] = []
+        self._ubx: list[np.ndarray] = []
+        self._x0: list[np.ndarray] = []
+        self._p: list[ca.SX] = []
+        self._p0: list[np.ndarray] = []
+        self._objective: ca.SX = ca.SX(0.0)
+        self._cons: list[ca.SX] = []
+        self._lbc: list[np.ndarray] = []
+        self._ubc: list[np.ndarray] = []
+        self._con_names: list[str] = []
+        self.lower_levels: list[LowerLevelHandle] = []
+        self._kkt_cache: dict[int, KKTSystem] = {}
+        if upper_variables is not None:
+            x = as_symbol_vector(upper_variables, f"{name}: upper_variables")
+            self._add_variable_symbols(x, lbx, ubx, x0)
+        if parameters is not None:
+            p = as_symbol_vector(parameters, f"{name}: parameters")
+            self._p.append(p)
+            self._p0.append(
+                as_bounds(parameter_values, p.numel(), 0.0, f"{name}: parameter_values")
+            )
+        if objective is not None:
+            self.minimize(objective)
+        for c in constraints or []:
+            self.subject_to(c)
+
+    # --- declaration --------------------------------------------------------------------------
+    def _add_variable_symbols(self, x: ca.SX, lb: object, ub: object, init: object) -> None:
+        n = int(x.numel())
+        self._x.append(x)
+        self._lbx.append(as_bounds(lb, n, -np.inf, f"{self.name}: lower bound of {x}"))
+        self._ubx.append(as_bounds(ub, n, np.inf, f"{self.name}: upper bound of {x}"))
+        self._x0.append(as_bounds(init, n, 0.0, f"{self.name}: initial value of {x}"))
+        if np.any(self._lbx[-1] > self._ubx[-1]):
+            raise DeclarationError(f"{self.name}: lower bound exceeds upper bound for {x}")
+
+    def variable(
+        self, name: str, size: int = 1, lb: object = None, ub: object = None, init: object = None
+    ) -> ca.SX:
+        """A new upper-level decision variable (SX column of `size`)."""
+        if int(size) < 1:
+            raise DeclarationError(f"{self.name}: variable {name!r} needs size >= 1, got {size}")
+        x = ca.SX.sym(name, int(size))
+        self._add_variable_symbols(x, lb, ub, init)
+        return x
+
+    def parameter(self, name: str, size: int = 1, value: object = None) -> ca.SX:
+        """A parameter that can change between solves (e.g. an MPC's initial state)."""
+        p = ca.SX.sym(name, int(size))
+        self._p.append(p)
+        self._p0.append(as_bounds(value, int(size), 0.0, f"{self.name}: value of parameter {name}"))
+        return p
+
+    def minimize(self, objective: ExprLike) -> None:
+        f = as_expression_vector(objective, f"{self.name}: objective")
+        if f.numel() != 1:
+            raise DeclarationError(f"{self.name}: objective must be scalar, got shape {f.shape}")
+        self._objective = f
+
+    def subject_to(
+        self, expr: ExprLike, lb: object = -np.inf, ub: object = 0.0, name: str | None = None
+    ) -> None:
+        """Upper-level constraint lb <= expr <= ub (by default expr <= 0)."""
+        c = as_expression_vector(expr, f"{self.name}: constraint")
+        n = int(c.numel())
+        label = name or f"c{len(self._cons)}"
+        lo = as_bounds(lb, n, -np.inf, f"{self.name}: lower bound of constraint {label}")
+        hi = as_bounds(ub, n, np.inf, f"{self.name}: upper bound of constraint {label}")
+        if np.any(lo > hi):
+            raise DeclarationError(f"{self.name}: constraint {label} has lb > ub")
+        self._cons.append(c)
+        self._lbc.append(lo)
+        self._ubc.append(hi)
+        self._con_names.append(label)
+
+    def equal(self, expr: ExprLike, value: object = 0.0, name: str | None = None) -> None:
+        """Upper-level equality expr == value."""
+        self.subject_to(expr, value, value, name)
+
+    def add_lower_level(
+        self,
+        lower_level: ConvexLowerLevel,
+        parameters: ExprLike | None = None,
+        *,
+        name: str | None = None,
+        y_init: object = None,
+    ) -> LowerLevelHandle:
+        """Attach an instance of `lower_level` with `parameters` (expression, size n_p)."""
+        if not isinstance(lower_level, ConvexLowerLevel):
+            raise DeclarationError(
+                f"{self.name}: add_lower_level expects a ConvexLowerLevel, "
+                f"got {type(lower_level).__name__}"
+            )
+        ll = lower_level
+        label = name or f"{ll.name}_{len(self.lower_levels)}"
+        if any(h.name == label for h in self.lower_levels):
+            raise DeclarationError(f"{self.name}: a lower level named {label!r} exists already")
+        q = as_expression_vector(parameters, f"{self.name}: parameters of {label}")
+        if q.numel() != ll.n_p:
+            raise DeclarationError(
+                f"{self.name}: lower level {label!r} takes {ll.n_p} parameters, got {q.numel()}"
+            )
+        handle = LowerLevelHandle(
+            name=label,
+            lower_level=ll,
+            parameters=q,
+            y=ca.SX.sym(f"{label}.y", ll.n_y),
+            lam=ca.SX.sym(f"{label}.lam", ll.n_g),
+            nu=ca.SX.sym(f"{label}.nu", ll.n_h),
+            y_init=as_bounds(y_init, ll.n_y, 0.0, f"{self.name}: y_init of {label}"),
+        )
+        self.lower_levels.append(handle)
+        return handle
+
+    def kkt(self, lower_level: ConvexLowerLevel) -> KKTSystem:
+        """The KKT system of a lower level, derived once and cached."""
+        key = id(lower_level)
+        if key not in self._kkt_cache:
+            self._kkt_cache[key] = derive_kkt(lower_level)
+        return self._kkt_cache[key]
+
+    # --- views --------------------------------------------------------------------------------
+    @property
+    def x(self) -> ca.SX:
+        return ca.vertcat(*self._x) if self._x else ca.SX(0, 1)
+
+    @property
+    def p(self) -> ca.SX:
+        return ca.vertcat(*self._p) if self._p else ca.SX(0, 1)
+
+    @property
+    def p0(self) -> np.ndarray:
+        return np.concatenate(self._p0) if self._p0 else np.zeros(0)
+
+    def decision_vector(self) -> ca.SX:
+        """w = [x; y_1; lam_1; nu_1; ...; y_K; lam_K; nu_K]."""
+        parts = [self.x]
+        for h in self.lower_levels:
+            parts += [h.y, h.lam, h.nu]
+        return ca.vertcat(*parts)
+
+    def initial_guess(self, values: dict | None = None) -> np.ndarray:
+        """w0 from declared initial values, overridden by {symbol: value} entries."""
+        parts = [np.concatenate(self._x0) if self._x0 else np.zeros(0)]
+        for h in self.lower_levels:
+            parts += [h.y_init, np.zeros(h.lower_level.n_g), np.zeros(h.lower_level.n_h)]
+        w0 = np.concatenate(parts)
+        if values:
+            w = self.decision_vector()
+            index = {w[i].name(): i for i in range(w.numel())}
+            for sym, val in values.items():
+                sym = as_expression_vector(sym, "initial_guess key")
+                val = np.broadcast_to(np.asarray(val, dtype=float).ravel(), (sym.numel(),))
+                for k in range(sym.numel()):
+                    if not sym[k].is_symbolic() or sym[k].name() not in index:
+                        raise DeclarationError(
+                            f"{self.name}: initial_guess key {sym[k]} is not a decision variable"
+                        )
+                    w0[index[sym[k].name()]] = val[k]
+        return w0
+
+    # --- reformulation ------------------------------------------------------------------------
+    def to_mpcc(self) -> MPCC:
+        """The KKT reformulation as an MPCC over w (see `decision_vector`)."""
+        w = self.decision_vector()
+        n_x = int(self.x.numel())
+        g_parts = list(self._cons)
+        lbg = list(self._lbc)
+        ubg = list(self._ubc)
+        G_parts, H_parts = [], []
+        lbw = [np.concatenate(self._lbx) if self._lbx else np.zeros(0)]
+        ubw = [np.concatenate(self._ubx) if self._ubx else np.zeros(0)]
+        for h in self.lower_levels:
+            ll = h.lower_level
+            stat, g, eq = self.kkt(ll).instantiate(h.y, h.parameters, h.lam, h.nu)
+            g_parts += [stat, eq]
+            lbg += [np.zeros(ll.n_y), np.zeros(ll.n_h)]
+            ubg += [np.zeros(ll.n_y), np.zeros(ll.n_h)]
+            G_parts.append(-g)  # primal feasibility, hard: -g >= 0
+            H_parts.append(h.lam)  # dual feasibility: lam >= 0
+            lbw += [np.full(ll.n_y, -np.inf), np.full(ll.n_g, -np.inf), np.full(ll.n_h, -np.inf)]
+            ubw += [np.full(ll.n_y, np.inf), np.full(ll.n_g, np.inf), np.full(ll.n_h, np.inf)]
+        del n_x
+        n_comp = sum(int(e.numel()) for e in G_parts)
+        return MPCC(
+            w=w,
+            f=self._objective,
+            g=ca.vertcat(*g_parts) if g_parts else ca.SX(0, 1),
+            G=ca.vertcat(*G_parts) if G_parts else ca.SX(0, 1),
+            H=ca.vertcat(*H_parts) if H_parts else ca.SX(0, 1),
+            p=self.p,
+            lbw=np.concatenate(lbw),
+            ubw=np.concatenate(ubw),
+            lbg=np.concatenate(lbg) if lbg else np.zeros(0),
+            ubg=np.concatenate(ubg) if ubg else np.zeros(0),
+            lbG=np.zeros(n_comp),
+            lbH=np.zeros(n_comp),
+            w0=self.initial_guess(),
+            p0=self.p0,
+            name=self.name,
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"BilevelProblem(name={self.name!r}, n_x={int(self.x.numel())}, "
+            f"n_p={int(self.p.numel())}, lower_levels={len(self.lower_levels)})"
+        )

@@ -1,0 +1,178 @@
+"""Certificates: is each lower-level solution really its argmin?
+
+Every lower-level instance is re-solved independently at the parameters the upper level found:
+QPs with proxsuite (through qpsolvers), QCQPs with cvxpy/Clarabel, other convex levels with IPOPT.
+The certificate reports the value gap f(y_found, p) - f(y*, p) (>= 0 up to tolerance for a feasible
+y_found), the feasibility of y_found, and ||y_found - y*|| where the lower level is strongly convex
+(unique y*). Bilevel semantics are optimistic: with several lower-level optima any of them counts,
+which is why the value gap, not the distance, decides when y* is not unique.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from .lower_level import ConvexLowerLevel
+
+
+@dataclass
+class LowerLevelCertificate:
+    name: str
+    method: str  # which independent solver produced y*
+    value_gap: float  # f(y_found) - f(y*)
+    infeasibility: float  # max(g(y_found)+, |h(y_found)|)
+    distance: float  # ||y_found - y*||_inf (nan when y* is not unique)
+    y_star: np.ndarray
+    solver_ok: bool
+
+    def ok(self, tol: float = 1e-6) -> bool:
+        dist_ok = np.isnan(self.distance) or self.distance <= np.sqrt(tol) * 10
+        return self.solver_ok and self.value_gap <= tol and self.infeasibility <= tol and dist_ok
+
+
+@dataclass
+class Certificate:
+    """Certificate of a bilevel (or plain MPCC) result."""
+
+    complementarity_residual: float
+    constraint_violation: float
+    lower_levels: list[LowerLevelCertificate] = field(default_factory=list)
+
+    @property
+    def max_value_gap(self) -> float:
+        return max((c.value_gap for c in self.lower_levels), default=0.0)
+
+    @property
+    def max_distance(self) -> float:
+        vals = [c.distance for c in self.lower_levels if not np.isnan(c.distance)]
+        return max(vals, default=0.0)
+
+    def ok(self, tol: float = 1e-6) -> bool:
+        return (
+            self.complementarity_residual <= tol
+            and self.constraint_violation <= tol
+            and all(c.ok(tol) for c in self.lower_levels)
+        )
+
+    def __str__(self) -> str:
+        lines = [
+            f"complementarity residual {self.complementarity_residual:.2e}, "
+            f"constraint violation {self.constraint_violation:.2e}"
+        ]
+        for c in self.lower_levels:
+            lines.append(
+                f"  {c.name}: gap {c.value_gap:.2e}, infeasibility {c.infeasibility:.2e}, "
+                f"|y-y*| {c.distance:.2e} ({c.method}{'' if c.solver_ok else ', solver FAILED'})"
+            )
+        return "\n".join(lines)
+
+
+def _strongly_convex(ll: ConvexLowerLevel) -> bool:
+    eig = ll.convexity.min_objective_eigenvalue
+    return bool(np.isfinite(eig) and eig > 1e-9)
+
+
+def solve_lower_level(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, bool]:
+    """Solve the lower level at parameters p with an independent solver: (y*, method, ok)."""
+    p = np.asarray(p, dtype=float).ravel()
+    if ll.is_qp:
+        return _solve_qp(ll, p)
+    if ll.is_qcqp:
+        return _solve_qcqp(ll, p)
+    return _solve_nlp(ll, p)
+
+
+def _quadratic_numbers(ll: ConvexLowerLevel, p: np.ndarray) -> list[np.ndarray]:
+    return [np.array(v, dtype=float) for v in ll.quadratic_data(p)]
+
+
+def _solve_qp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, bool]:
+    import qpsolvers
+
+    P, q, _c, Jg, g0, _Hg, Jh, h0 = _quadratic_numbers(ll, p)
+    n = ll.n_y
+    P = 0.5 * (P + P.T)
+    problem = qpsolvers.Problem(
+        P,
+        q.ravel(),
+        G=Jg.reshape(ll.n_g, n) if ll.n_g else None,
+        h=-g0.ravel() if ll.n_g else None,
+        A=Jh.reshape(ll.n_h, n) if ll.n_h else None,
+        b=-h0.ravel() if ll.n_h else None,
+    )
+    sol = qpsolvers.solve_problem(
+        problem, solver="proxqp", eps_abs=1e-11, eps_rel=0.0, max_iter=100000
+    )
+    if sol.x is None or not sol.found:
+        return np.full(n, np.nan), "proxqp", False
+    return np.asarray(sol.x, dtype=float), "proxqp", True
+
+
+def _solve_qcqp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, bool]:
+    import cvxpy as cp
+
+    P, q, _c, Jg, g0, Hg, Jh, h0 = _quadratic_numbers(ll, p)
+    n = ll.n_y
+    y = cp.Variable(n)
+
+    def quad(mat: np.ndarray):
+        mat = 0.5 * (mat + mat.T)
+        if np.allclose(mat, 0):
+            return 0
+        return 0.5 * cp.quad_form(y, cp.psd_wrap(mat))
+
+    cons = []
+    Jg = Jg.reshape(ll.n_g, n)
+    for i in range(ll.n_g):
+        cons.append(quad(Hg[i * n : (i + 1) * n, :]) + Jg[i] @ y + g0.ravel()[i] <= 0)
+    if ll.n_h:
+        cons.append(Jh.reshape(ll.n_h, n) @ y + h0.ravel() == 0)
+    prob = cp.Problem(cp.Minimize(quad(P) + q.ravel() @ y), cons)
+    try:
+        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11)
+    except cp.error.SolverError:
+        return np.full(n, np.nan), "cvxpy/clarabel", False
+    ok = prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and y.value is not None
+    y_val = np.asarray(y.value, dtype=float) if y.value is not None else np.full(n, np.nan)
+    return y_val, "cvxpy/clarabel", ok
+
+
+@lru_cache(maxsize=64)
+def _nlp_solver(ll: ConvexLowerLevel) -> ca.Function:
+    nlp = {"x": ll.y, "p": ll.p, "f": ll.f, "g": ca.vertcat(ll.g, ll.h)}
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12}
+    return ca.nlpsol(f"{ll.name}_verify", "ipopt", nlp, opts)
+
+
+def _solve_nlp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, bool]:
+    solver = _nlp_solver(ll)
+    lbg = np.concatenate([np.full(ll.n_g, -np.inf), np.zeros(ll.n_h)])
+    ubg = np.zeros(ll.n_g + ll.n_h)
+    sol = solver(x0=np.zeros(ll.n_y), p=p, lbg=lbg, ubg=ubg)
+    ok = bool(solver.stats()["success"])
+    return np.array(sol["x"]).ravel(), "ipopt (convex NLP)", ok
+
+
+def certify_lower_level(
+    ll: ConvexLowerLevel, y_found: np.ndarray, p: np.ndarray, name: str | None = None
+) -> LowerLevelCertificate:
+    """Compare y_found with an independently computed argmin at parameters p."""
+    y_found = np.asarray(y_found, dtype=float).ravel()
+    p = np.asarray(p, dtype=float).ravel()
+    y_star, method, ok = solve_lower_level(ll, p)
+    f_found, g_found, h_found = (np.array(v).ravel() for v in ll.functions(y_found, p))
+    infeas = max(
+        float(np.max(np.maximum(g_found, 0))) if g_found.size else 0.0,
+        float(np.max(np.abs(h_found))) if h_found.size else 0.0,
+    )
+    if ok:
+        f_star = float(np.array(ll.functions(y_star, p)[0]).ravel()[0])
+        gap = float(f_found[0] - f_star)
+        dist = float(np.max(np.abs(y_found - y_star))) if _strongly_convex(ll) else np.nan
+    else:
+        gap, dist = np.inf, np.inf
+    return LowerLevelCertificate(name or ll.name, method, gap, infeas, dist, y_star, ok)
