@@ -1,0 +1,272 @@
+"""`CrowdNavEnv`: the gymnasium environment around `World`, with recording and rewards.
+
+- ``reset(options={"scenario": i})`` starts scenario i of the configured split (without it,
+  scenarios are taken in order); the scenario fully determines the episode, the seed only
+  drives optional observation noise.
+- ``step((v, w))``: actions beyond the limits are clipped and reported in
+  ``info["action"]``; NaN/inf or a wrong shape raise `ActionError`.
+- ``terminated`` when the robot centre is within its radius of the goal, ``truncated`` at the
+  time limit. Collisions end nothing and do not cancel success.
+- ``reward`` is described in `crowdnav.sim.config.RewardParams`.
+- Privileged information (human goals, preferred speeds, arrivals) is in ``info`` only.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from crowdnav.sim.config import SimConfig
+from crowdnav.sim.errors import ConfigError, ScenarioError, SimulatorError
+from crowdnav.sim.humans import HumanModel
+from crowdnav.sim.observation import observation_space
+from crowdnav.sim.record import EpisodeRecord
+from crowdnav.sim.recorder import EpisodeRecorder
+from crowdnav.sim.scenario import Scenario, ScenarioSet
+from crowdnav.sim.scenarios import (
+    FAMILIES,
+    SEEDS_PER_HUMAN_COUNT,
+    SPLIT_SIZES,
+    SPLITS,
+    generate,
+    get_scenario_set,
+)
+from crowdnav.sim.validation import require_choice
+from crowdnav.sim.world import World
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_HUMANS = {"doorway": 3, "circle_crossing": 5}
+
+
+class CrowdNavEnv(gym.Env):
+    """Crowd navigation among ORCA or Social-Force humans, with static line obstacles.
+
+    Args:
+        scenario_family: "doorway" or "circle_crossing" (ignored if `scenario_set` is given).
+        humans: number of humans N.
+        human_model: "orca" or "sfm".
+        split: "test" (500 scenarios), "val" (100) or "train" (any index, on demand).
+        scenario_set: a `ScenarioSet` or a registered set name, replacing family/split.
+        config: a `SimConfig` (or a dict for `SimConfig.from_dict`); `human_model` wins.
+        human_model_impl: a custom `HumanModel` instance (e.g. a test oracle).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        scenario_family: str = "doorway",
+        humans: int | None = None,
+        human_model: str = "orca",
+        split: str = "test",
+        scenario_set: ScenarioSet | str | None = None,
+        config: SimConfig | dict | None = None,
+        human_model_impl: HumanModel | None = None,
+    ) -> None:
+        super().__init__()
+        if isinstance(config, dict):
+            config = SimConfig.from_dict(config)
+        config = config or SimConfig()
+        if not isinstance(config, SimConfig):
+            raise ConfigError(f"config must be a SimConfig or dict, got {config!r}")
+        self.config = replace(config, human_model=human_model)
+        self._human_model_impl = human_model_impl
+        self._set: ScenarioSet | None = None
+        if scenario_set is not None:
+            self._set = (
+                get_scenario_set(scenario_set) if isinstance(scenario_set, str) else scenario_set
+            )
+            if len(self._set) == 0:
+                raise ConfigError(f"scenario_set {self._set.name!r} is empty")
+            first = self._set[0]
+            self.family, self.split = first.meta.get("family", "custom"), "custom"
+            n = first.n_humans if humans is None else humans
+        else:
+            self.family = require_choice("scenario_family", scenario_family, FAMILIES)
+            self.split = require_choice("split", split, SPLITS)
+            n = DEFAULT_HUMANS[self.family] if humans is None else humans
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+            raise ConfigError(f"humans must be a non-negative integer, got {n!r}")
+        self.n_humans = int(n)
+        probe = self._set[0] if self._set is not None else self._scenario(0)
+        self.n_obstacles = int(probe.obstacles.shape[0])
+        self.observation_space = observation_space(self.n_humans, self.n_obstacles)
+        self.action_space = self._action_space()
+        self._next_index = 0
+        self.world: World | None = None
+        self.recorder: EpisodeRecorder | None = None
+        self._done = False
+        self._pending: dict[str, Any] = {}
+        self._scenario_index = -1
+
+    # --- scenarios ---------------------------------------------------------------------------
+    @property
+    def n_scenarios(self) -> int | None:
+        """Size of the split (None for the unbounded training split)."""
+        if self._set is not None:
+            return len(self._set)
+        return SPLIT_SIZES.get(self.split)
+
+    def _scenario(self, index: int) -> Scenario:
+        if self._set is not None:
+            return self._set[index]
+        limit = self.n_scenarios or SEEDS_PER_HUMAN_COUNT
+        if not 0 <= index < limit:
+            raise ConfigError(f"scenario must be in [0, {limit}) for this split, got {index!r}")
+        return generate(self.family, self.n_humans, self.split, index)
+
+    def _action_space(self) -> spaces.Box:
+        cfg = self.config
+        if cfg.robot == "unicycle":
+            lim = cfg.unicycle
+            return spaces.Box(
+                np.array([lim.v_min, -lim.w_max]), np.array([lim.v_max, lim.w_max]),
+                dtype=np.float64,
+            )  # fmt: skip
+        v = cfg.holonomic.v_max
+        return spaces.Box(-v, v, shape=(2,), dtype=np.float64)
+
+    # --- gymnasium API -----------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        index = options.pop("scenario", None)
+        if options:
+            raise ConfigError(f"unknown reset options: {sorted(options)}")
+        if index is None:
+            index = self._next_index
+            if self.n_scenarios is not None:
+                index %= self.n_scenarios
+        if isinstance(index, bool) or not isinstance(index, int | np.integer):
+            raise ConfigError(f"options['scenario'] must be an integer, got {index!r}")
+        index = int(index)
+        scenario = self._scenario(index)
+        if scenario.n_humans != self.n_humans or scenario.obstacles.shape[0] != self.n_obstacles:
+            raise ScenarioError(
+                f"scenario {scenario.name!r} has {scenario.n_humans} humans and "
+                f"{scenario.obstacles.shape[0]} segments; this env expects {self.n_humans} "
+                f"and {self.n_obstacles}"
+            )
+        self._next_index = index + 1
+        self._scenario_index = index
+        self.world = World(scenario, self.config, self._human_model_impl)
+        self.recorder = EpisodeRecorder(self.world, self._meta(scenario, index))
+        self._done = False
+        self._pending = {}
+        logger.debug("reset to scenario %d (%s)", index, scenario.name)
+        return self._observation(), self._info(None, None)
+
+    def step(
+        self, action: Any
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self.world is None or self.recorder is None:
+            raise SimulatorError("call reset() before step()")
+        if self._done:
+            raise SimulatorError("the episode is over; call reset() before stepping again")
+        world = self.world
+        before = world.robot_goal_distance()
+        events = world.step(action)
+        self.recorder.record_step(events.clip.applied, **self._pending)
+        self._pending = {}
+        terminated = world.robot_at_goal()
+        truncated = not terminated and world.state.step >= self.config.max_steps
+        self._done = terminated or truncated
+        collision = world.robot_in_collision()
+        rp = self.config.reward
+        reward = (
+            rp.progress_weight * (before - world.robot_goal_distance())
+            - rp.collision_penalty * float(collision)
+            + rp.success_reward * float(terminated)
+        )
+        if events.clip.clipped:
+            logger.debug("action %s clipped (%s)", events.clip.requested, events.clip.reasons)
+        info = self._info(events, collision)
+        return self._observation(), float(reward), terminated, truncated, info
+
+    # --- extras ------------------------------------------------------------------------------
+    def annotate(self, plan: np.ndarray | None = None, predictions: np.ndarray | None = None):
+        """Attach a planner's plan (H, 2) and predictions (N, H, 2) to the next step's record."""
+        self._pending = {"plan": plan, "predictions": predictions}
+
+    def episode_record(self) -> EpisodeRecord:
+        """The current episode's recorded trajectories."""
+        if self.recorder is None or self.world is None:
+            raise SimulatorError("call reset() before episode_record()")
+        return self.recorder.record(
+            terminated=bool(self.world.robot_at_goal()),
+            steps=int(self.world.state.step),
+        )
+
+    def _meta(self, scenario: Scenario, index: int) -> dict:
+        return {
+            "scenario": scenario.name,
+            "scenario_index": index,
+            "family": self.family,
+            "split": self.split,
+            "human_model": self.config.human_model,
+            "robot": self.config.robot,
+            "time_limit": self.config.time_limit,
+        }
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        world = self.world
+        assert world is not None
+        s, sc = world.state, world.scenario
+        positions = s.human_positions.copy()
+        std = self.config.observation_noise_std
+        if std > 0.0 and sc.n_humans:
+            positions += std * _gaussian(self.np_random, positions.shape)
+        return {
+            "robot_position": s.robot_pose[:2].copy(),
+            "robot_heading": np.array([s.robot_pose[2]]),
+            "robot_velocity": s.robot_velocity.copy(),
+            "robot_command": s.robot_command.copy(),
+            "robot_goal": sc.robot_goal.copy(),
+            "robot_radius": np.array([self.config.robot_radius]),
+            "human_positions": positions,
+            "human_velocities": s.human_velocities.copy(),
+            "human_radii": sc.human_radii.copy(),
+            "obstacles": sc.obstacles.copy(),
+            "time": np.array([world.time]),
+        }
+
+    def _info(self, events: Any, collision: bool | None) -> dict[str, Any]:
+        world = self.world
+        assert world is not None
+        s, sc = world.state, world.scenario
+        info: dict[str, Any] = {
+            "scenario": self._scenario_index,
+            "scenario_name": sc.name,
+            "time": world.time,
+            "success": world.robot_at_goal(),
+            "distance_to_goal": world.robot_goal_distance(),
+            "collision": bool(collision) if collision is not None else False,
+            # privileged: never in the observation
+            "human_goals": sc.human_goals.copy(),
+            "human_preferred_speeds": sc.human_speeds.copy(),
+            "human_arrived": s.human_arrived.copy(),
+        }
+        if events is not None:
+            info["action"] = events.clip.as_dict()
+            info["action_clipped"] = events.clip.clipped
+            info["wall_contacts"] = {
+                "robot": list(events.robot_wall_contacts),
+                "humans": {i: list(c) for i, c in events.human_wall_contacts.items()},
+            }
+        return info
+
+
+def _gaussian(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Standard normal samples by Box-Muller from rng.random() (stable across numpy versions)."""
+    u1 = 1.0 - rng.random(shape)  # in (0, 1]
+    u2 = rng.random(shape)
+    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * math.pi * u2)

@@ -1,0 +1,95 @@
+"""ORCA humans: every human runs exact ORCA (`crowdnav.orca.compute_velocities`) against the
+other humans, the robot (with its current velocity) and the wall segments."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdnav.sim.humans.base import HumanContext
+from crowdnav.sim.validation import require_nonnegative, require_positive
+
+ORCA_TIME_HORIZON = 2.0
+ORCA_TIME_HORIZON_OBST = 0.5
+ORCA_NEIGHBOR_DIST = 10.0
+ORCA_MAX_NEIGHBORS = 10
+ORCA_RADIUS_PADDING = 0.01
+"""Added to every radius inside ORCA, as CrowdNav's reference simulator does."""
+
+VelocityFunction = Callable[..., np.ndarray]
+
+
+@dataclass(frozen=True)
+class ORCAParams:
+    """ORCA human parameters (defaults: the paper's / CrowdNav's)."""
+
+    time_horizon: float = ORCA_TIME_HORIZON
+    time_horizon_obst: float = ORCA_TIME_HORIZON_OBST
+    neighbor_dist: float = ORCA_NEIGHBOR_DIST
+    max_neighbors: int = ORCA_MAX_NEIGHBORS
+    radius_padding: float = ORCA_RADIUS_PADDING
+
+    def __post_init__(self) -> None:
+        require_positive("time_horizon", self.time_horizon)
+        require_positive("time_horizon_obst", self.time_horizon_obst)
+        require_positive("neighbor_dist", self.neighbor_dist)
+        require_positive("max_neighbors", self.max_neighbors)
+        require_nonnegative("radius_padding", self.radius_padding)
+
+
+def _default_velocity_function() -> VelocityFunction:
+    from crowdnav.orca import compute_velocities
+
+    return compute_velocities
+
+
+class ORCAHumans:
+    """Human model backed by an ORCA velocity function with `compute_velocities`' signature.
+
+    `velocity_fn` defaults to `crowdnav.orca.compute_velocities`; tests pass an RVO2 adapter.
+    """
+
+    name = "orca"
+
+    def __init__(
+        self, params: ORCAParams | None = None, velocity_fn: VelocityFunction | None = None
+    ) -> None:
+        self.params = params or ORCAParams()
+        self._builtin = velocity_fn is None
+        self._velocity_fn = velocity_fn or _default_velocity_function()
+        self._obstacles: object = []
+
+    def reset(self, segments: np.ndarray, segment_kinds: tuple[str, ...]) -> None:
+        obstacles = [np.array(s, dtype=np.float64) for s in segments]
+        self._obstacles = obstacles
+        if self._builtin:
+            from crowdnav.orca import build_obstacles
+
+            self._obstacles = build_obstacles(obstacles)  # link once per episode
+
+    def velocities(self, context: HumanContext) -> np.ndarray:
+        n = context.positions.shape[0]
+        if n == 0:
+            return np.zeros((0, 2), dtype=np.float64)
+        pad = self.params.radius_padding
+        positions = np.vstack([context.positions, context.robot_position[None, :]])
+        velocities = np.vstack([context.velocities, context.robot_velocity[None, :]])
+        prefs = np.vstack([context.pref_velocities, context.robot_velocity[None, :]])
+        radii = np.append(context.radii, context.robot_radius) + pad
+        speeds = np.append(context.speeds, context.robot_max_speed)
+        out = self._velocity_fn(
+            positions,
+            velocities,
+            prefs,
+            radii,
+            speeds,
+            self._obstacles,
+            time_horizon=self.params.time_horizon,
+            time_horizon_obst=self.params.time_horizon_obst,
+            dt=context.dt,
+            neighbor_dist=self.params.neighbor_dist,
+            max_neighbors=self.params.max_neighbors,
+        )
+        return np.asarray(out, dtype=np.float64)[:n].copy()

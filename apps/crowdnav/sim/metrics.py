@@ -1,0 +1,179 @@
+"""Episode metrics, computed by pure functions from an `EpisodeRecord` only.
+
+Step-counted metrics look at the states after each step (indices 1..T-1): the initial state is
+not a step. Set summaries pool collision and frozen steps over all steps of all episodes (the
+paper's frequencies), and average navigation time over successful episodes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from crowdnav.sim.geometry import point_segment_distance
+from crowdnav.sim.record import EpisodeRecord
+from crowdnav.sim.validation import require_positive
+
+FROZEN_SPEED = 0.04
+"""The robot is frozen in a step when its speed is below this (m/s)."""
+TOO_CLOSE_DISTANCE = 0.35
+"""Robot body closer than this (m) to a human centre counts as too close (real-robot metric)."""
+WALL_CONTACT_TOLERANCE = 1e-6
+"""Robot surface within this distance (m) of a segment counts as a wall contact."""
+DEFAULT_TIME_LIMIT = 90.0
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    """Metrics of one episode; times in seconds, distances in metres."""
+
+    success: bool
+    navigation_time: float | None
+    """Time of arrival (s), None when the goal was not reached."""
+    total_steps: int
+    collision_steps: int
+    wall_contact_steps: int
+    frozen_steps: int
+    min_surface_distance: float
+    """Smallest robot-surface to human-surface distance (negative = overlap; inf: no humans)."""
+    path_length: float
+    time_too_close: float
+    mean_path_deviation: float
+    """Mean distance of the robot centre from the straight start-goal segment."""
+
+    def as_dict(self) -> dict:
+        out = asdict(self)
+        if not math.isfinite(self.min_surface_distance):
+            out["min_surface_distance"] = None
+        return out
+
+
+def human_centre_distances(record: EpisodeRecord) -> np.ndarray:
+    """Robot-to-human centre distances (T, N)."""
+    offsets = record.human_positions - record.robot_positions[:, None, :]
+    return np.linalg.norm(offsets, axis=-1)
+
+
+def arrival_step(record: EpisodeRecord, time_limit: float = DEFAULT_TIME_LIMIT) -> int | None:
+    """First state index where the robot centre is within its radius of the goal, within the
+    time limit; None if never."""
+    require_positive("time_limit", time_limit)
+    dist = np.linalg.norm(record.robot_positions - record.robot_goal, axis=1)
+    hits = np.flatnonzero(dist < record.robot_radius)
+    if hits.size == 0:
+        return None
+    step = int(hits[0])
+    return step if step * record.dt <= time_limit + 1e-9 else None
+
+
+def collision_mask(record: EpisodeRecord) -> np.ndarray:
+    """(T,) bool: robot surface overlaps some human surface (centre distance < r_r + r_h)."""
+    if record.n_humans == 0:
+        return np.zeros(record.n_steps + 1, dtype=bool)
+    dist = human_centre_distances(record)
+    return np.any(dist < record.robot_radius + record.human_radii[None, :], axis=1)
+
+
+def wall_contact_mask(record: EpisodeRecord) -> np.ndarray:
+    """(T,) bool: robot surface touches a segment."""
+    if record.obstacles.shape[0] == 0:
+        return np.zeros(record.n_steps + 1, dtype=bool)
+    dist = point_segment_distance(record.robot_positions, record.obstacles)
+    return np.any(dist <= record.robot_radius + WALL_CONTACT_TOLERANCE, axis=1)
+
+
+def frozen_mask(record: EpisodeRecord, frozen_speed: float = FROZEN_SPEED) -> np.ndarray:
+    """(T,) bool: robot speed below `frozen_speed`."""
+    return np.linalg.norm(record.robot_velocities, axis=1) < frozen_speed
+
+
+def too_close_mask(
+    record: EpisodeRecord, too_close: float = TOO_CLOSE_DISTANCE
+) -> np.ndarray:
+    """(T,) bool: robot body closer than `too_close` to some human centre."""
+    if record.n_humans == 0:
+        return np.zeros(record.n_steps + 1, dtype=bool)
+    body = human_centre_distances(record) - record.robot_radius
+    return np.any(body < too_close, axis=1)
+
+
+def path_length(record: EpisodeRecord) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(record.robot_positions, axis=0), axis=1)))
+
+
+def mean_path_deviation(record: EpisodeRecord) -> float:
+    """Mean distance of the robot centre from the segment from its start to its goal."""
+    start = record.robot_positions[0]
+    if np.array_equal(start, record.robot_goal):
+        return float(np.mean(np.linalg.norm(record.robot_positions - start, axis=1)))
+    segment = np.array([[start, record.robot_goal]])
+    return float(np.mean(point_segment_distance(record.robot_positions, segment)))
+
+
+def min_surface_distance(record: EpisodeRecord) -> float:
+    if record.n_humans == 0:
+        return math.inf
+    gaps = human_centre_distances(record) - record.robot_radius - record.human_radii[None, :]
+    return float(np.min(gaps))
+
+
+def episode_metrics(
+    record: EpisodeRecord,
+    *,
+    time_limit: float = DEFAULT_TIME_LIMIT,
+    frozen_speed: float = FROZEN_SPEED,
+    too_close: float = TOO_CLOSE_DISTANCE,
+) -> EpisodeMetrics:
+    """All metrics of one episode. Step counts cover states 1..T-1 (the steps)."""
+    arrival = arrival_step(record, time_limit)
+    steps = slice(1, None)
+    return EpisodeMetrics(
+        success=arrival is not None,
+        navigation_time=None if arrival is None else arrival * record.dt,
+        total_steps=record.n_steps,
+        collision_steps=int(np.count_nonzero(collision_mask(record)[steps])),
+        wall_contact_steps=int(np.count_nonzero(wall_contact_mask(record)[steps])),
+        frozen_steps=int(np.count_nonzero(frozen_mask(record, frozen_speed)[steps])),
+        min_surface_distance=min_surface_distance(record),
+        path_length=path_length(record),
+        time_too_close=record.dt * int(np.count_nonzero(too_close_mask(record, too_close)[steps])),
+        mean_path_deviation=mean_path_deviation(record),
+    )
+
+
+@dataclass(frozen=True)
+class SetSummary:
+    """The paper's table row for a set of episodes."""
+
+    episodes: int
+    success_rate: float
+    mean_navigation_time: float | None
+    """Mean over successful episodes; None when none succeeded."""
+    collision_frequency: float
+    frozen_frequency: float
+    wall_contact_frequency: float
+    total_steps: int
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def summarize(metrics: Sequence[EpisodeMetrics]) -> SetSummary:
+    """Pool step counts over all episodes; average navigation time over successes."""
+    if not metrics:
+        raise ValueError("metrics must hold at least one episode, got an empty sequence")
+    steps = sum(m.total_steps for m in metrics)
+    times = [m.navigation_time for m in metrics if m.navigation_time is not None]
+    per_step = lambda attr: sum(getattr(m, attr) for m in metrics) / steps if steps else 0.0
+    return SetSummary(
+        episodes=len(metrics),
+        success_rate=sum(m.success for m in metrics) / len(metrics),
+        mean_navigation_time=float(np.mean(times)) if times else None,
+        collision_frequency=per_step("collision_steps"),
+        frozen_frequency=per_step("frozen_steps"),
+        wall_contact_frequency=per_step("wall_contact_steps"),
+        total_steps=steps,
+    )

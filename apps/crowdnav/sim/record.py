@@ -1,0 +1,181 @@
+"""`EpisodeRecord`: the recorded trajectories of one episode, and their JSON form.
+
+JSON layout (T counts the initial state, N humans, M segments)::
+
+    {"dt": 0.25,
+     "robot": {"radius": r, "goal": [x, y], "positions": T x 2, "headings": T,
+               "velocities": T x 2 (Cartesian), "controls": (T-1) x 2 (v, w)},
+     "humans": {"radii": N, "positions": T x N x 2, "velocities": T x N x 2},
+     "obstacles": M x 2 x 2,
+     "plans": optional, (T-1) entries, each null or H x 2 robot positions,
+     "predictions": optional, (T-1) entries, each null or N x H x 2 human positions,
+     "meta": optional free-form dictionary (scenario, human model, time limit, ...)}
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from crowdnav.sim.errors import SimulatorError
+from crowdnav.sim.validation import as_array, require_positive
+
+RECORD_KEYS = {"dt", "robot", "humans", "obstacles", "plans", "predictions", "meta"}
+
+
+class RecordError(SimulatorError):
+    """An episode record is malformed (missing key, inconsistent shapes, non-finite values)."""
+
+
+def _optional_steps(name: str, value: list | None, steps: int) -> list | None:
+    if value is None:
+        return None
+    if len(value) != steps:
+        raise RecordError(f"{name} must have one entry per step ({steps}), got {len(value)}")
+    out: list = []
+    for k, entry in enumerate(value):
+        if entry is None:
+            out.append(None)
+            continue
+        array = np.asarray(entry, dtype=np.float64)
+        if not np.all(np.isfinite(array)):
+            raise RecordError(f"{name}[{k}] must be finite")
+        out.append(array)
+    return out
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """Per-step trajectories, float64 and agent-major; see the module docstring for shapes."""
+
+    dt: float
+    robot_radius: float
+    robot_goal: np.ndarray
+    robot_positions: np.ndarray
+    robot_headings: np.ndarray
+    robot_velocities: np.ndarray
+    robot_controls: np.ndarray
+    human_radii: np.ndarray
+    human_positions: np.ndarray
+    human_velocities: np.ndarray
+    obstacles: np.ndarray
+    plans: list | None = None
+    predictions: list | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        err = RecordError
+        set_ = lambda k, v: object.__setattr__(self, k, v)
+        set_("dt", require_positive("dt", self.dt, err))
+        set_("robot_radius", require_positive("robot.radius", self.robot_radius, err))
+        set_("robot_goal", as_array("robot.goal", self.robot_goal, (2,), err))
+        pos = as_array("robot.positions", self.robot_positions, (None, 2), err)
+        t = pos.shape[0]
+        if t < 1:
+            raise err("robot.positions must hold at least the initial state (T >= 1)")
+        set_("robot_positions", pos)
+        set_("robot_headings", as_array("robot.headings", self.robot_headings, (t,), err))
+        set_("robot_velocities", as_array("robot.velocities", self.robot_velocities, (t, 2), err))
+        controls = np.asarray(self.robot_controls, dtype=np.float64).reshape(-1, 2)
+        set_("robot_controls", as_array("robot.controls", controls, (t - 1, 2), err))
+        radii = as_array("humans.radii", self.human_radii, (None,), err)
+        n = radii.shape[0]
+        set_("human_radii", radii)
+        for name in ("human_positions", "human_velocities"):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if value.size == 0:
+                value = value.reshape(t, n, 2)
+            set_(name, as_array(name.replace("_", "s.", 1), value, (t, n, 2), err))
+        obstacles = np.asarray(self.obstacles, dtype=np.float64)
+        if obstacles.size == 0:
+            obstacles = obstacles.reshape(0, 2, 2)
+        set_("obstacles", as_array("obstacles", obstacles, (None, 2, 2), err))
+        set_("plans", _optional_steps("plans", self.plans, t - 1))
+        set_("predictions", _optional_steps("predictions", self.predictions, t - 1))
+
+    @property
+    def n_steps(self) -> int:
+        """Number of steps (T - 1)."""
+        return int(self.robot_positions.shape[0]) - 1
+
+    @property
+    def n_humans(self) -> int:
+        return int(self.human_radii.shape[0])
+
+    def to_dict(self) -> dict:
+        """The JSON-ready nested form described in the module docstring."""
+        out: dict = {
+            "dt": self.dt,
+            "robot": {
+                "radius": self.robot_radius,
+                "goal": self.robot_goal.tolist(),
+                "positions": self.robot_positions.tolist(),
+                "headings": self.robot_headings.tolist(),
+                "velocities": self.robot_velocities.tolist(),
+                "controls": self.robot_controls.tolist(),
+            },
+            "humans": {
+                "radii": self.human_radii.tolist(),
+                "positions": self.human_positions.tolist(),
+                "velocities": self.human_velocities.tolist(),
+            },
+            "obstacles": self.obstacles.tolist(),
+        }
+        for name in ("plans", "predictions"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = [None if e is None else e.tolist() for e in value]
+        if self.meta:
+            out["meta"] = self.meta
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> EpisodeRecord:
+        """Inverse of `to_dict`; raises RecordError naming a missing or unknown key."""
+        unknown = set(data) - RECORD_KEYS
+        if unknown:
+            raise RecordError(f"unknown record keys: {sorted(unknown)}")
+        try:
+            robot, humans = data["robot"], data["humans"]
+            return cls(
+                dt=data["dt"],
+                robot_radius=robot["radius"],
+                robot_goal=robot["goal"],
+                robot_positions=robot["positions"],
+                robot_headings=robot["headings"],
+                robot_velocities=robot["velocities"],
+                robot_controls=robot["controls"],
+                human_radii=humans["radii"],
+                human_positions=humans["positions"],
+                human_velocities=humans["velocities"],
+                obstacles=data["obstacles"],
+                plans=data.get("plans"),
+                predictions=data.get("predictions"),
+                meta=dict(data.get("meta", {})),
+            )
+        except KeyError as exc:
+            raise RecordError(f"record is missing key {exc.args[0]!r}") from None
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), allow_nan=False)
+
+    @classmethod
+    def from_json(cls, text: str) -> EpisodeRecord:
+        return cls.from_dict(json.loads(text))
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.write_text(self.to_json())
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> EpisodeRecord:
+        return cls.from_json(Path(path).read_text())
+
+    def equals(self, other: EpisodeRecord) -> bool:
+        """Bit-for-bit equality (used by the determinism tests)."""
+        return self.to_json() == other.to_json()
+

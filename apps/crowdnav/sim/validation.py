@@ -1,0 +1,65 @@
+"""Small checks used by the validated dataclasses; each error names the field and the value."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from crowdnav.sim.errors import ConfigError
+
+
+def require_finite(name: str, value: object, error: type[Exception] = ConfigError) -> float:
+    """Return `value` as float, or raise `error` naming the field when it is not finite."""
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise error(f"{name} must be finite, got {value!r}")
+    return number
+
+
+def require_positive(name: str, value: object, error: type[Exception] = ConfigError) -> float:
+    number = require_finite(name, value, error)
+    if number <= 0.0:
+        raise error(f"{name} must be > 0, got {value!r}")
+    return number
+
+
+def require_nonnegative(name: str, value: object, error: type[Exception] = ConfigError) -> float:
+    number = require_finite(name, value, error)
+    if number < 0.0:
+        raise error(f"{name} must be >= 0, got {value!r}")
+    return number
+
+
+def require_choice(name: str, value: object, choices: Iterable[str]) -> str:
+    choices = tuple(choices)
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {choices}, got {value!r}")
+    return str(value)
+
+
+def as_array(
+    name: str,
+    value: object,
+    shape: tuple[int | None, ...],
+    error: type[Exception] = ConfigError,
+) -> np.ndarray:
+    """`value` as a finite float64 array of `shape` (None = any length), else raise `error`."""
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a numeric array of shape {shape}, got {value!r}") from None
+    if array.size == 0 and len(shape) > 1 and array.ndim < len(shape):
+        array = array.reshape(tuple(0 if s is None else s for s in shape))
+    if array.ndim != len(shape) or any(
+        s is not None and s != actual for s, actual in zip(shape, array.shape, strict=True)
+    ):
+        raise error(f"{name} must have shape {shape}, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise error(f"{name} must be finite, got {array.tolist()!r}")
+    array.setflags(write=False)
+    return array
