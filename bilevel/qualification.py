@@ -84,7 +84,7 @@ def _hessian_check(
     if quadratic and not ca.depends_on(hess, ll.p):
         mat = np.array(ca.DM(ca.evalf(hess)))
         return _min_eig(mat), "quadratic (constant Hessian)", None
-    fun = ca.Function("hess", [ll.y, ll.p], [hess])
+    fun = ca.Function("hessian_in_y", [ll.y, ll.p], [hess])
     worst, worst_p = np.inf, None
     n_y_samples = 1 if quadratic else 16
     for p_val in p_samples:
@@ -260,7 +260,7 @@ def check_licq(
     """
     y = np.asarray(y, dtype=float).ravel()
     p = np.asarray(p, dtype=float).ravel()
-    jac = ca.Function("jac", [ll.y, ll.p], [ll.g, ca.jacobian(ll.g, ll.y), ca.jacobian(ll.h, ll.y)])
+    jac = ca.Function("licq_jacobians", [ll.y, ll.p], [ll.g, ca.jacobian(ll.g, ll.y), ca.jacobian(ll.h, ll.y)])
     gval, jg, jh = (np.array(v) for v in jac(y, p))
     gval = gval.ravel()
     active_idx = [i for i in range(ll.n_g) if abs(gval[i]) <= active_tol]
