@@ -22,3 +22,21 @@ __all__ = [
     "lines_to_halfplanes",
     "orca_lines",
 ]
+
+from .relaxed import (  # noqa: E402
+    DEFAULT_SLACK_PENALTY,
+    RelaxedRows,
+    RelaxedSolution,
+    kkt_residuals,
+    relaxed_velocities,
+    solve_relaxed_rows,
+)
+
+__all__ += [
+    "DEFAULT_SLACK_PENALTY",
+    "RelaxedRows",
+    "RelaxedSolution",
+    "kkt_residuals",
+    "relaxed_velocities",
+    "solve_relaxed_rows",
+]

@@ -8,8 +8,8 @@ numba when available (see ``_jit``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -154,7 +154,9 @@ def _scene(positions, velocities, pref_velocities, radii, max_speeds, obstacles,
     obst = obstacles if isinstance(obstacles, ObstacleSet) else build_obstacles(obstacles)
     nd = float(neighbor_dist)
     if not np.isfinite(nd) or nd < 0.0:
-        raise ValueError(f"neighbor_dist must be a finite non-negative number, got {neighbor_dist!r}")
+        raise ValueError(
+            f"neighbor_dist must be a finite non-negative number, got {neighbor_dist!r}"
+        )
     return _Scene(
         pos, vel, pref, r, vmax, obst,
         positive_scalar("time_horizon", time_horizon),

@@ -100,7 +100,9 @@ def agent_line(
     return vel_x + 0.5 * ux, vel_y + 0.5 * uy, dx, dy
 
 
-def lines_to_halfplanes(points: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lines_to_halfplanes(
+    points: np.ndarray, directions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Convert RVO2 lines ``(point, direction)`` of shape (m, 2) to ``n^T v >= rho`` rows.
 
     Returns ``(normals (m, 2), rho (m,))`` with ``n = (-d_y, d_x)`` and ``rho = n . p``.

@@ -8,8 +8,8 @@ counter-clockwise (agents outside). Every vertex ``v`` starts the edge ``v -> ne
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -93,7 +93,9 @@ def build_obstacles(obstacles: Sequence[np.ndarray] | None) -> ObstacleSet:
 
 
 @jit
-def dist_sq_point_segment(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
+def dist_sq_point_segment(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float
+) -> float:
     """Squared distance from point ``c`` to the segment ``a b``."""
     abx = bx - ax
     aby = by - ay
