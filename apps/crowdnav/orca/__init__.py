@@ -8,7 +8,13 @@
 - :mod:`crowdnav.orca.symbolic` — the same half-plane maps as CasADi expressions.
 """
 
-from .exact import OrcaLines, compute_velocities, compute_velocities_detailed, orca_lines
+from .exact import (
+    OrcaLines,
+    compute_velocities,
+    compute_velocities_detailed,
+    orca_lines,
+    solve_lines,
+)
 from .geometry import RVO_EPSILON, lines_to_halfplanes
 from .obstacles import ObstacleSet, build_obstacles
 
@@ -21,6 +27,7 @@ __all__ = [
     "compute_velocities_detailed",
     "lines_to_halfplanes",
     "orca_lines",
+    "solve_lines",
 ]
 
 from .relaxed import (  # noqa: E402

@@ -256,3 +256,32 @@ def compute_velocities_detailed(
                time_horizon, time_horizon_obst, dt, neighbor_dist, max_neighbors)
     lines, vel, lp3 = _run(s, solve=True)
     return vel, lines, lp3
+
+
+def solve_lines(
+    points: np.ndarray,
+    directions: np.ndarray,
+    n_obstacle: int,
+    pref_velocity: np.ndarray,
+    max_speed: float,
+) -> tuple[np.ndarray, bool]:
+    """RVO2's LP2, then LP3 if needed, on one agent's lines (m, 2) / (m, 2).
+
+    The first ``n_obstacle`` lines are hard in LP3. Returns ``(velocity (2,), used_lp3)``.
+    """
+    pts = as_points("points", np.asarray(points, dtype=np.float64).reshape(-1, 2))
+    dirs = as_points("directions", np.asarray(directions, dtype=np.float64).reshape(-1, 2),
+                     pts.shape[0])
+    pref = as_points("pref_velocity", np.asarray(pref_velocity, dtype=np.float64).reshape(1, 2))
+    vmax = float(as_per_agent("max_speed", max_speed, 1)[0])
+    n_obst = non_negative_int("n_obstacle", n_obstacle)
+    if n_obst > pts.shape[0]:
+        raise ValueError(f"n_obstacle must be at most the number of lines {pts.shape[0]}, "
+                         f"got {n_obst}")
+    m = pts.shape[0]
+    fail, rx, ry = linear_program2(pts, dirs, m, vmax, pref[0, 0], pref[0, 1], False)
+    if fail < m:
+        scratch_p = np.zeros((m, 2))
+        scratch_d = np.zeros((m, 2))
+        rx, ry = linear_program3(pts, dirs, m, n_obst, fail, vmax, rx, ry, scratch_p, scratch_d)
+    return np.array([rx, ry]), bool(fail < m)

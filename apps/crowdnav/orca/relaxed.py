@@ -253,7 +253,8 @@ def _newton_on_active(A, b, H0, q, x, act, lam_act, vmax_sq, iters: int = 8):
         step = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
         xa = xa + step[:3]
         la = la + step[3:]
-        if np.abs(step[:3]).max() <= 1e-15:
+        # Linear active sets are solved by the first step (the second refines rounding).
+        if (not is_speed.any() and _ >= 1) or np.abs(step[:3]).max() <= 1e-15:
             break
     return xa, la
 
