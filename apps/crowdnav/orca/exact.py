@@ -62,6 +62,9 @@ def _orca_kernel(
     o_convex: np.ndarray,
     o_next: np.ndarray,
     o_prev: np.ndarray,
+    o_tree_vertex: np.ndarray,
+    o_tree_left: np.ndarray,
+    o_tree_right: np.ndarray,
     time_horizon: float,
     time_horizon_obst: float,
     dt: float,
@@ -99,7 +102,8 @@ def _orca_kernel(
         c = 0
         if n_vert > 0:
             reach = time_horizon_obst * max_speeds[i] + radii[i]
-            k = obstacle_neighbours(px, py, reach * reach, o_points, o_next, obst_idx, obst_dist)
+            k = obstacle_neighbours(px, py, reach * reach, o_points, o_next, o_tree_vertex,
+                                   o_tree_left, o_tree_right, obst_idx, obst_dist)
             c = obstacle_lines(px, py, vx, vy, radii[i], inv_tau_obst, obst_idx, k, o_points,
                                o_units, o_convex, o_next, o_prev, pts, dirs)
         out_nobst[i] = c
@@ -179,7 +183,8 @@ def _run(s: _Scene, solve: bool) -> tuple[OrcaLines, np.ndarray, np.ndarray]:
     out_lp3 = np.zeros(n, dtype=np.bool_)
     o = s.obstacles
     _orca_kernel(s.positions, s.velocities, s.pref_velocities, s.radii, s.max_speeds, o.points,
-                 o.unit_dirs, o.convex, o.next_index, o.prev_index, s.time_horizon,
+                 o.unit_dirs, o.convex, o.next_index, o.prev_index, o.tree_vertex,
+                 o.tree_left, o.tree_right, s.time_horizon,
                  s.time_horizon_obst, s.dt, s.neighbor_dist, s.max_neighbors, solve, out_pts,
                  out_dirs, out_count, out_nobst, out_nb, out_vel, out_lp3)
     lines = OrcaLines(out_pts, out_dirs, out_count, out_nobst, out_nb[:, : s.max_neighbors])

@@ -23,6 +23,10 @@ class ObstacleSet:
 
     points (V, 2), unit_dirs (V, 2) unit vector to the next vertex, convex (V,) bool,
     next_index / prev_index (V,) int64: neighbours within the same obstacle.
+    tree_vertex, tree_left, tree_right (T,) int64: RVO2's obstacle BSP tree (node ``k``
+    holds the edge starting at vertex ``tree_vertex[k]``; children -1 when absent; the root
+    is node 0). Building it splits edges that straddle a splitting line, exactly as RVO2
+    does, so ``V`` may exceed the number of input vertices.
     """
 
     points: np.ndarray
@@ -30,6 +34,9 @@ class ObstacleSet:
     convex: np.ndarray
     next_index: np.ndarray
     prev_index: np.ndarray
+    tree_vertex: np.ndarray
+    tree_left: np.ndarray
+    tree_right: np.ndarray
 
     @property
     def n_vertices(self) -> int:
@@ -79,16 +86,100 @@ def build_obstacles(obstacles: Sequence[np.ndarray] | None) -> ObstacleSet:
                 convex.append(_left_of(verts[(j - 1) % k], a, verts[(j + 1) % k]) >= 0.0)
             nxt.append(base + (j + 1) % k)
             prv.append(base + (j - 1) % k)
-    if not pts:
-        empty2 = np.zeros((0, 2))
-        empty_i = np.zeros(0, dtype=np.int64)
-        return ObstacleSet(empty2, empty2.copy(), np.zeros(0, dtype=np.bool_), empty_i, empty_i)
+    return _with_tree(pts, units, convex, nxt, prv)
+
+
+def _with_tree(pts: list, units: list, convex: list, nxt: list, prv: list) -> ObstacleSet:
+    """Build RVO2's obstacle tree over all edges (splitting edges as it does) and pack."""
+    pts = [np.asarray(p, dtype=np.float64) for p in pts]
+    units = [np.asarray(u, dtype=np.float64) for u in units]
+    tree_vertex: list[int] = []
+    tree_left: list[int] = []
+    tree_right: list[int] = []
+
+    def left_of(a: int, b: int, c: np.ndarray) -> float:
+        return _left_of(pts[a], pts[b], c)
+
+    def build(edges: list[int]) -> int:
+        if not edges:
+            return -1
+        size = len(edges)
+        best = 0
+        min_left = min_right = size
+        for i, e_i in enumerate(edges):
+            left_size = right_size = 0
+            i2 = nxt[e_i]
+            for j, e_j in enumerate(edges):
+                if i == j:
+                    continue
+                l1 = left_of(e_i, i2, pts[e_j])
+                l2 = left_of(e_i, i2, pts[nxt[e_j]])
+                if l1 >= -RVO_EPSILON and l2 >= -RVO_EPSILON:
+                    left_size += 1
+                elif l1 <= RVO_EPSILON and l2 <= RVO_EPSILON:
+                    right_size += 1
+                else:
+                    left_size += 1
+                    right_size += 1
+                if (max(left_size, right_size), min(left_size, right_size)) >= (
+                        max(min_left, min_right), min(min_left, min_right)):
+                    break
+            if (max(left_size, right_size), min(left_size, right_size)) < (
+                    max(min_left, min_right), min(min_left, min_right)):
+                min_left, min_right, best = left_size, right_size, i
+        e_i = edges[best]
+        i2 = nxt[e_i]
+        left: list[int] = []
+        right: list[int] = []
+        for j, e_j in enumerate(edges):
+            if j == best:
+                continue
+            j2 = nxt[e_j]
+            l1 = left_of(e_i, i2, pts[e_j])
+            l2 = left_of(e_i, i2, pts[j2])
+            if l1 >= -RVO_EPSILON and l2 >= -RVO_EPSILON:
+                left.append(e_j)
+            elif l1 <= RVO_EPSILON and l2 <= RVO_EPSILON:
+                right.append(e_j)
+            else:
+                # Split edge j at the splitting line; the new vertex is convex.
+                d_i = pts[i2] - pts[e_i]
+                num = d_i[0] * (pts[e_j] - pts[e_i])[1] - d_i[1] * (pts[e_j] - pts[e_i])[0]
+                den = d_i[0] * (pts[e_j] - pts[j2])[1] - d_i[1] * (pts[e_j] - pts[j2])[0]
+                t = num / den
+                new = len(pts)
+                pts.append(pts[e_j] + t * (pts[j2] - pts[e_j]))
+                units.append(units[e_j].copy())
+                convex.append(True)
+                prv.append(e_j)
+                nxt.append(j2)
+                nxt[e_j] = new
+                prv[j2] = new
+                if l1 > 0.0:
+                    left.append(e_j)
+                    right.append(new)
+                else:
+                    right.append(e_j)
+                    left.append(new)
+        node = len(tree_vertex)
+        tree_vertex.append(e_i)
+        tree_left.append(-1)
+        tree_right.append(-1)
+        tree_left[node] = build(left)
+        tree_right[node] = build(right)
+        return node
+
+    build(list(range(len(pts))))
+    i64 = np.int64
     return ObstacleSet(
-        np.array(pts, dtype=np.float64),
-        np.array(units, dtype=np.float64),
+        np.array(pts, dtype=np.float64).reshape(-1, 2),
+        np.array(units, dtype=np.float64).reshape(-1, 2),
         np.array(convex, dtype=np.bool_),
-        np.array(nxt, dtype=np.int64),
-        np.array(prv, dtype=np.int64),
+        np.array(nxt, dtype=i64),
+        np.array(prv, dtype=i64),
+        np.array(tree_vertex, dtype=i64),
+        np.array(tree_left, dtype=i64),
+        np.array(tree_right, dtype=i64),
     )
 
 
@@ -108,40 +199,81 @@ def dist_sq_point_segment(
 
 
 @jit
+def _insert_sorted(v: int, d: float, count: int, out_index: np.ndarray,
+                   out_dist: np.ndarray) -> int:
+    k = count
+    while k != 0 and d < out_dist[k - 1]:
+        out_dist[k] = out_dist[k - 1]
+        out_index[k] = out_index[k - 1]
+        k -= 1
+    out_dist[k] = d
+    out_index[k] = v
+    return count + 1
+
+
+@jit
 def obstacle_neighbours(
     px: float,
     py: float,
     range_sq: float,
     points: np.ndarray,
     next_index: np.ndarray,
+    tree_vertex: np.ndarray,
+    tree_left: np.ndarray,
+    tree_right: np.ndarray,
     out_index: np.ndarray,
     out_dist: np.ndarray,
 ) -> int:
     """Edges an agent at ``p`` must consider, nearest first; returns their count.
 
-    As RVO2's obstacle query: an edge counts when the agent is strictly on its right
-    (outside) side and the squared distance to the segment is below ``range_sq``.
+    As RVO2's obstacle-tree query, in its visiting order (which decides ties): at each
+    node, first the subtree on the agent's side, then the node's edge if the agent is
+    strictly on its right (outside) and the squared distance to the segment is below
+    ``range_sq``, then the other subtree if the agent is within range of the node's line.
     """
     count = 0
-    for v in range(points.shape[0]):
+    n_nodes = tree_vertex.shape[0]
+    if n_nodes == 0:
+        return 0
+    # Explicit stack of (node, stage): stage 0 = descend near side, 1 = node + far side.
+    stack_node = np.empty(2 * n_nodes + 2, dtype=np.int64)
+    stack_stage = np.empty(2 * n_nodes + 2, dtype=np.int64)
+    top = 0
+    stack_node[0] = 0
+    stack_stage[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack_node[top]
+        stage = stack_stage[top]
+        v = tree_vertex[node]
         w = next_index[v]
         ax = points[v, 0]
         ay = points[v, 1]
         bx = points[w, 0]
         by = points[w, 1]
         left = (ax - px) * (by - ay) - (ay - py) * (bx - ax)
-        if left >= 0.0:
+        near = tree_left[node] if left >= 0.0 else tree_right[node]
+        far = tree_right[node] if left >= 0.0 else tree_left[node]
+        if stage == 0:
+            stack_node[top] = node
+            stack_stage[top] = 1
+            top += 1
+            if near >= 0:
+                stack_node[top] = near
+                stack_stage[top] = 0
+                top += 1
             continue
-        d = dist_sq_point_segment(ax, ay, bx, by, px, py)
-        if d < range_sq:
-            k = count
-            count += 1
-            while k != 0 and d < out_dist[k - 1]:
-                out_dist[k] = out_dist[k - 1]
-                out_index[k] = out_index[k - 1]
-                k -= 1
-            out_dist[k] = d
-            out_index[k] = v
+        dist_sq_line = left * left / ((bx - ax) ** 2 + (by - ay) ** 2)
+        if dist_sq_line < range_sq:
+            if left < 0.0:
+                d = dist_sq_point_segment(ax, ay, bx, by, px, py)
+                if d < range_sq:
+                    count = _insert_sorted(v, d, count, out_index, out_dist)
+            if far >= 0:
+                stack_node[top] = far
+                stack_stage[top] = 0
+                top += 1
     return count
 
 

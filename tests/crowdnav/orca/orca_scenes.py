@@ -51,23 +51,38 @@ def _segments_straddle(segments: list[np.ndarray], eps: float = 1e-5) -> bool:
     return False
 
 
-def random_segments(rng: np.random.Generator, count: int, extent: float) -> list[np.ndarray]:
-    """``count`` random segments that RVO2's obstacle tree will not split."""
-    for _ in range(200):
-        segs = []
+def _edges(obstacles: list[np.ndarray]) -> list[np.ndarray]:
+    out = []
+    for o in obstacles:
+        k = len(o)
+        out += [np.array([o[j], o[(j + 1) % k]]) for j in range(k if k > 2 else 1)]
+    return out
+
+
+def random_obstacles(rng: np.random.Generator, count: int, extent: float,
+                     polygon: bool, splits: bool = True) -> list[np.ndarray]:
+    """``count`` random segments (plus a box if ``polygon``); with ``splits=False`` none
+    crosses another's supporting line, so RVO2's obstacle tree splits no edge."""
+    for _ in range(500):
+        obs = []
         for _ in range(count):
             centre = rng.uniform(-extent, extent, 2)
             angle = rng.uniform(0, np.pi)
             half = rng.uniform(0.3, 2.0)
             d = half * np.array([np.cos(angle), np.sin(angle)])
-            segs.append(f32(np.array([centre - d, centre + d])))
-        if not _segments_straddle(segs):
-            return segs
-    return segs[:1]
+            obs.append(f32(np.array([centre - d, centre + d])))
+        if polygon:
+            c = rng.uniform(-3, 3, 2)
+            w, h = rng.uniform(0.5, 2.0, 2)
+            obs.append(f32(c + np.array([[-w, -h], [w, -h], [w, h], [-w, h]])))
+        if splits or not _segments_straddle(_edges(obs)):
+            return obs
+    raise RuntimeError("could not draw obstacles without splits")
 
 
 def random_scene(seed: int, kind: str | None = None, n_agents: int | None = None,
-                 n_segments: int | None = None, polygon: bool = False) -> Scene:
+                 n_segments: int | None = None, polygon: bool = False,
+                 splits: bool = True) -> Scene:
     """A seeded random scene of 2-20 agents of one of :data:`KINDS`, with optional segments."""
     rng = np.random.default_rng(seed)
     kind = kind or KINDS[seed % len(KINDS)]
@@ -105,11 +120,7 @@ def random_scene(seed: int, kind: str | None = None, n_agents: int | None = None
     norm = np.linalg.norm(pref, axis=1, keepdims=True)
     pref = np.where(norm > 1.0, pref / np.maximum(norm, 1e-12), pref) * max_speeds[:, None]
     k = int(rng.integers(0, 4)) if n_segments is None else n_segments
-    obstacles = random_segments(rng, k, 5.0) if k else []
-    if polygon:
-        c = rng.uniform(-3, 3, 2)
-        w, h = rng.uniform(0.5, 2.0, 2)
-        obstacles = obstacles + [f32(c + np.array([[-w, -h], [w, -h], [w, h], [-w, h]]))]
+    obstacles = random_obstacles(rng, k, 5.0, polygon, splits) if (k or polygon) else []
     return Scene(f32(pos), f32(vel), f32(pref), f32(radii), f32(max_speeds), obstacles,
                  time_horizon=float(f32(rng.uniform(1.0, 5.0))),
                  time_horizon_obst=float(f32(rng.uniform(1.0, 5.0))),
