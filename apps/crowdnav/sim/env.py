@@ -1,8 +1,8 @@
 """`CrowdNavEnv`: the gymnasium environment around `World`, with recording and rewards.
 
-- ``reset(options={"scenario": i})`` starts scenario i of the configured split (without it,
-  scenarios are taken in order); the scenario fully determines the episode, the seed only
-  drives optional observation noise.
+- ``reset(options={"scenario": i})`` starts scenario i of the configured split; the scenario
+  fully determines the episode, the seed only drives optional observation noise. Without the
+  option a scenario index is drawn from the env's seeded generator (handy for RL training).
 - ``step((v, w))``: actions beyond the limits are clipped and reported in
   ``info["action"]``; NaN/inf or a wrong shape raise `ActionError`.
 - ``terminated`` when the robot centre is within its radius of the goal, ``truncated`` at the
@@ -99,7 +99,6 @@ class CrowdNavEnv(gym.Env):
         self.n_obstacles = int(probe.obstacles.shape[0])
         self.observation_space = observation_space(self.n_humans, self.n_obstacles)
         self.action_space = self._action_space()
-        self._next_index = 0
         self.world: World | None = None
         self.recorder: EpisodeRecorder | None = None
         self._done = False
@@ -142,10 +141,9 @@ class CrowdNavEnv(gym.Env):
         index = options.pop("scenario", None)
         if options:
             raise ConfigError(f"unknown reset options: {sorted(options)}")
-        if index is None:
-            index = self._next_index
-            if self.n_scenarios is not None:
-                index %= self.n_scenarios
+        if index is None:  # a seeded random draw: reproducible, and what RL training wants
+            size = self.n_scenarios or SEEDS_PER_HUMAN_COUNT
+            index = min(int(self.np_random.random() * size), size - 1)
         if isinstance(index, bool) or not isinstance(index, int | np.integer):
             raise ConfigError(f"options['scenario'] must be an integer, got {index!r}")
         index = int(index)
@@ -156,7 +154,6 @@ class CrowdNavEnv(gym.Env):
                 f"{scenario.obstacles.shape[0]} segments; this env expects {self.n_humans} "
                 f"and {self.n_obstacles}"
             )
-        self._next_index = index + 1
         self._scenario_index = index
         self.world = World(scenario, self.config, self._human_model_impl)
         self.recorder = EpisodeRecorder(self.world, self._meta(scenario, index))

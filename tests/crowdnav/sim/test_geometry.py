@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from crowdnav.sim.geometry import earliest_contact, move_with_walls, point_segment_distance
 
 WALL = np.array([[[0.0, -1.0], [0.0, 1.0]]])  # x = 0 from y = -1 to 1

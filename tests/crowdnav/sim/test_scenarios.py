@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-
 from crowdnav.sim import Scenario, ScenarioError, ScenarioSet
 from crowdnav.sim.errors import ConfigError
 from crowdnav.sim.geometry import point_segment_distance
