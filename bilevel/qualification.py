@@ -260,7 +260,9 @@ def check_licq(
     """
     y = np.asarray(y, dtype=float).ravel()
     p = np.asarray(p, dtype=float).ravel()
-    jac = ca.Function("licq_jacobians", [ll.y, ll.p], [ll.g, ca.jacobian(ll.g, ll.y), ca.jacobian(ll.h, ll.y)])
+    jac = ca.Function(
+        "licq_jacobians", [ll.y, ll.p], [ll.g, ca.jacobian(ll.g, ll.y), ca.jacobian(ll.h, ll.y)]
+    )
     gval, jg, jh = (np.array(v) for v in jac(y, p))
     gval = gval.ravel()
     active_idx = [i for i in range(ll.n_g) if abs(gval[i]) <= active_tol]

@@ -53,6 +53,27 @@ _DEFAULT_NLP_OPTIONS: dict[str, dict[str, Any]] = {
 }
 
 
+# IPOPT options for the homotopy steps after the first: start from the previous primal-dual point
+# (warm_start_init_point) with a small barrier parameter, and do not push it back into the
+# interior. With the defaults (mu_init = 0.1) each step re-centres the point and IPOPT spends
+# thousands of iterations walking back to the active set of the previous step.
+WARM_IPOPT_OPTIONS: dict[str, Any] = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-4,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_bound_frac": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_frac": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+}
+
+# How the IPOPT instances are set up along the homotopy (`MPCCSolver(..., ipopt_profile=...)`):
+#   "default": one solver with the backend defaults for every step (the original behaviour);
+#   "warm":    the first step with the defaults, later steps with WARM_IPOPT_OPTIONS;
+#   "warm_all": every step, the first included, with WARM_IPOPT_OPTIONS (small mu_init from w0).
+IPOPT_PROFILES = ("default", "warm", "warm_all")
+
+
 def build_nlp_solver(
     nlp: RelaxedNLP,
     backend: str = "ipopt",
@@ -131,6 +152,12 @@ class MPCCSolver:
         nlp_options: CasADi nlpsol options merged over the backend defaults.
         feas_tol: a result counts as solved when the natural complementarity residual and the
             constraint violation are both at most this.
+        ipopt_profile: how IPOPT is set up along the homotopy, one of `IPOPT_PROFILES`
+            ("warm" by default: a second IPOPT instance with `WARM_IPOPT_OPTIONS` for every step
+            after the first). Ignored for the other backends.
+        polish_rounds: after the first active-set polish, at most this many rounds that move
+            biactive pairs whose multiplier shows a descent direction to the other branch
+            (0 = the original single polish).
     """
 
     def __init__(
@@ -141,20 +168,35 @@ class MPCCSolver:
         strategy_options: dict[str, Any] | HomotopyOptions | None = None,
         nlp_options: dict[str, Any] | None = None,
         feas_tol: float = 1e-6,
+        *,
+        ipopt_profile: str = "warm",
+        polish_rounds: int = 3,
     ) -> None:
         t0 = time.perf_counter()
+        if ipopt_profile not in IPOPT_PROFILES:
+            raise UnknownStrategyError(
+                f"unknown ipopt_profile {ipopt_profile!r}; available: {list(IPOPT_PROFILES)}"
+            )
         self.mpcc = mpcc
         self.strategy = make_strategy(strategy, strategy_options)
         self.backend = nlp
         self.feas_tol = float(feas_tol)
+        self.ipopt_profile = ipopt_profile if nlp == "ipopt" else "default"
+        self.polish_rounds = int(polish_rounds)
         self.canonical: CanonicalMPCC = mpcc.canonical()
         self.relaxed: RelaxedNLP = self.strategy.relax(self.canonical)
+        self._nlp_options = dict(nlp_options or {})
+        first_opts = self._nlp_options
+        if self.ipopt_profile == "warm_all":
+            first_opts = {**WARM_IPOPT_OPTIONS, **self._nlp_options}
         self.solver = build_nlp_solver(
-            self.relaxed, nlp, nlp_options, name=f"{mpcc.name}_{strategy}"
+            self.relaxed, nlp, first_opts, name=f"{mpcc.name}_{strategy}"
         )
+        self._warm_solver: ca.Function | None = None
+        if self.ipopt_profile == "warm_all":
+            self._warm_solver = self.solver
         cm = self.canonical
         self._pairs = ca.Function("pairs", [cm.z, cm.p], [cm.G, cm.H])
-        self._nlp_options = nlp_options
         self._polish_solver: ca.Function | None = None
         self.build_time_s = time.perf_counter() - t0
 
@@ -164,6 +206,17 @@ class MPCCSolver:
             return 0.0
         G, H = (np.array(v).ravel() for v in self._pairs(z, p))
         return float(np.max(np.abs(np.minimum(G, H))))
+
+    def _step_solver(self, k: int) -> ca.Function:
+        """The nlpsol for homotopy step k (k = 0 is the first step of a solve)."""
+        if k == 0 or self.ipopt_profile == "default":
+            return self.solver
+        if self._warm_solver is None:
+            opts = {**WARM_IPOPT_OPTIONS, **self._nlp_options}
+            self._warm_solver = build_nlp_solver(
+                self.relaxed, self.backend, opts, name=f"{self.mpcc.name}_warm"
+            )
+        return self._warm_solver
 
     def _polish(self) -> ca.Function:
         """Tightened NLP for an identified active set: rows G and H with per-solve bounds."""
@@ -190,6 +243,13 @@ class MPCCSolver:
         lb, ub = self.relaxed.lbx[: z0.size], self.relaxed.ubx[: z0.size]
         return np.clip(z0, lb, ub)
 
+    def _feasible(self, w: np.ndarray, p_val: np.ndarray) -> bool:
+        m = self.mpcc
+        return (
+            m.complementarity_residual(w, p_val) <= self.feas_tol
+            and m.constraint_violation(w, p_val) <= self.feas_tol
+        )
+
     # --- solve ------------------------------------------------------------------------------
     def solve(
         self,
@@ -201,30 +261,41 @@ class MPCCSolver:
         lam_g0: np.ndarray | None = None,
         multistart: int = 0,
         seed: int = 0,
+        time_limit: float | None = None,
     ) -> MPCCResult:
-        """Walk the homotopy; with `multistart` > 0 also try that many seeded random starts."""
-        best = self._solve_once(p, w0, warm, lam_x0, lam_g0)
+        """Walk the homotopy; with `multistart` > 0 also try that many seeded random starts.
+
+        Multistart: start k (k = 1..multistart) is w0 + s * N(0, 1) per entry with
+        s = max(1, |w0_j|), projected onto the bounds (uniform in [lbw, ubw] where both bounds
+        are finite and the box is narrower than 2 s). The best result wins: solved before
+        unsolved, then the lower objective. `time_limit` (seconds) stops further homotopy steps
+        and further starts once exceeded (the polish of the current start still runs).
+        """
+        t_start = time.perf_counter()
+        deadline = None if time_limit is None else t_start + float(time_limit)
+        best = self._solve_once(p, w0, warm, lam_x0, lam_g0, deadline)
         if multistart:
             rng = np.random.default_rng(seed)
-            base = self.mpcc.w0 if w0 is None else np.asarray(w0, dtype=float)
+            m = self.mpcc
+            base = m.w0 if w0 is None else np.asarray(w0, dtype=float).ravel()
             for _ in range(int(multistart)):
-                scale = np.maximum(1.0, np.abs(base))
-                start = base + scale * rng.standard_normal(base.size)
-                cand = self._solve_once(p, start, None, None, None)
-                cand.wall_time_s += best.wall_time_s
+                if deadline is not None and time.perf_counter() > deadline:
+                    break
+                start = _random_start(base, m.lbw, m.ubw, rng)
+                cand = self._solve_once(p, start, None, None, None, deadline)
                 if _better(cand, best):
                     best = cand
-                else:
-                    best.wall_time_s = cand.wall_time_s
+            best.wall_time_s = time.perf_counter() - t_start
         return best
 
-    def _solve_once(self, p, w0, warm, lam_x0, lam_g0) -> MPCCResult:
+    def _solve_once(self, p, w0, warm, lam_x0, lam_g0, deadline=None) -> MPCCResult:
         t_start = time.perf_counter()
         m, nlp = self.mpcc, self.relaxed
         p_val = m.p0 if p is None else np.asarray(p, dtype=float).ravel()
         if p_val.size != m.n_p:
             raise ValueError(f"{m.name}: expected {m.n_p} parameter values, got {p_val.size}")
-        if warm is not None and warm.x is not None:
+        warm_started = warm is not None and warm.x is not None
+        if warm_started:
             x = warm.x.copy()
             lam_x = None if warm.lam_x is None else warm.lam_x.copy()
             lam_g = None if warm.lam_g is None else warm.lam_g.copy()
@@ -238,7 +309,9 @@ class MPCCSolver:
         history: list[HomotopyStep] = []
         iterations = 0
         last_good: tuple | None = None
-        for sigma in self.strategy.schedule():
+        for k, sigma in enumerate(self.strategy.schedule()):
+            if k and deadline is not None and time.perf_counter() > deadline:
+                break
             t0 = time.perf_counter()
             args = {
                 "x0": x,
@@ -252,8 +325,10 @@ class MPCCSolver:
                 args["lam_x0"] = lam_x
             if lam_g is not None:
                 args["lam_g0"] = lam_g
-            sol = self.solver(**args)
-            stats = self.solver.stats()
+            # a warm start from a previous result already has multipliers: use the warm solver
+            solver = self._step_solver(k + (1 if warm_started and lam_g is not None else 0))
+            sol = solver(**args)
+            stats = solver.stats()
             it = int(stats.get("iter_count", 0))
             iterations += it
             x_new = np.array(sol["x"]).ravel()
@@ -318,12 +393,12 @@ class MPCCSolver:
             z=z,
         )
 
-    def _try_polish(self, z: np.ndarray, p_val: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """Fix G_i = 0 where G_i <= H_i (else H_i = 0) and re-solve; accept if not worse."""
+    def _solve_branch(
+        self, z: np.ndarray, p_val: np.ndarray, g_is_zero: np.ndarray
+    ) -> tuple[np.ndarray | None, np.ndarray | None, int]:
+        """Solve the NLP with G_i = 0 where `g_is_zero` (else H_i = 0); (z, lam_pairs, iters)."""
         cm = self.canonical
-        G, H = (np.array(v).ravel() for v in self._pairs(z, p_val))
         n = cm.n_comp
-        g_is_zero = G <= H
         lb_pairs = np.zeros(2 * n)
         ub_pairs = np.concatenate(
             [np.where(g_is_zero, 0.0, np.inf), np.where(g_is_zero, np.inf, 0.0)]
@@ -341,19 +416,75 @@ class MPCCSolver:
         it = int(stats.get("iter_count", 0))
         z_new = np.array(sol["x"]).ravel()
         if not stats.get("success", False) or not np.all(np.isfinite(z_new)):
-            return None, it
-        m = self.mpcc
-        w_old, w_new = cm.w_of_z(z), cm.w_of_z(z_new)
+            return None, None, it
+        lam = np.array(sol["lam_g"]).ravel()[cm.g.numel() :]
+        return z_new, lam, it
+
+    def _try_polish(self, z: np.ndarray, p_val: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Fix G_i = 0 where G_i <= H_i (else H_i = 0) and re-solve; accept if not worse.
+
+        Then, up to `polish_rounds` times: at the polished point, a pair that is biactive
+        (G_i = H_i = 0 up to tolerance) whose fixed side has a multiplier of the descent sign
+        (lam > 0 for the row fixed at 0: increasing that side lowers f) is moved to the other
+        branch (fix the other side, free this one) and the NLP is solved again; kept if f drops.
+        At the end all biactive multipliers have the sign of a strongly stationary point or the
+        round limit was reached. If the first branch fails, the branch of the other side for
+        the nearly biactive pairs (min(G, H) small relative to max) is tried once.
+        """
+        cm, m = self.canonical, self.mpcc
+        n = cm.n_comp
+        G, H = (np.array(v).ravel() for v in self._pairs(z, p_val))
+        g_is_zero = G <= H
+        w_old = cm.w_of_z(z)
         f_old = float(m.evaluate(w_old, p_val)["f"])
-        f_new = float(m.evaluate(w_new, p_val)["f"])
+        old_ok = self._feasible(w_old, p_val)
+        z_new, lam, iters = self._solve_branch(z, p_val, g_is_zero)
+        if z_new is None and self.polish_rounds > 0:
+            near = np.maximum(np.abs(G), np.abs(H)) <= 1e-3
+            if near.any():
+                alt = np.where(near, ~g_is_zero, g_is_zero)
+                z_new, lam, it = self._solve_branch(z, p_val, alt)
+                iters += it
+                if z_new is not None:
+                    g_is_zero = alt
+        if z_new is None:
+            return None, iters
+        f_new = float(m.evaluate(cm.w_of_z(z_new), p_val)["f"])
+        for _ in range(self.polish_rounds):
+            Gn, Hn = (np.array(v).ravel() for v in self._pairs(z_new, p_val))
+            tol_b = 1e-7
+            biactive = (np.abs(Gn) <= tol_b) & (np.abs(Hn) <= tol_b)
+            lam_fixed = np.where(g_is_zero, lam[:n], lam[n:])
+            scale = max(1.0, float(np.max(np.abs(lam)))) if lam.size else 1.0
+            flip = biactive & (lam_fixed > 1e-6 * scale)
+            if not flip.any():
+                break
+            cand_set = np.where(flip, ~g_is_zero, g_is_zero)
+            z_c, lam_c, it = self._solve_branch(z_new, p_val, cand_set)
+            iters += it
+            if z_c is None:
+                break
+            f_c = float(m.evaluate(cm.w_of_z(z_c), p_val)["f"])
+            if f_c > f_new - 1e-9 * max(1.0, abs(f_new)):
+                break
+            z_new, lam, g_is_zero, f_new = z_c, lam_c, cand_set, f_c
+        w_new = cm.w_of_z(z_new)
         ok_feas = m.constraint_violation(w_new, p_val) <= self.feas_tol
         if ok_feas and f_new <= f_old + 1e-6 * max(1.0, abs(f_old)):
-            return z_new, it
-        old_ok = (
-            m.complementarity_residual(w_old, p_val) <= self.feas_tol
-            and m.constraint_violation(w_old, p_val) <= self.feas_tol
-        )
-        return (None if old_ok else z_new if ok_feas else None), it
+            return z_new, iters
+        return (None if old_ok else z_new if ok_feas else None), iters
+
+
+def _random_start(
+    base: np.ndarray, lb: np.ndarray, ub: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """A random start around `base` (see `MPCCSolver.solve`), inside the bounds."""
+    scale = np.maximum(1.0, np.abs(base))
+    start = base + scale * rng.standard_normal(base.size)
+    box = np.isfinite(lb) & np.isfinite(ub) & (ub - lb < 2 * scale)
+    if box.any():
+        start[box] = rng.uniform(lb[box], ub[box])
+    return np.clip(start, lb, ub)
 
 
 def _better(a: MPCCResult, b: MPCCResult) -> bool:

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from .lower_level import ConvexLowerLevel
+from .qp import solve_qp
 
 
 @dataclass
@@ -91,25 +92,17 @@ def _quadratic_numbers(ll: ConvexLowerLevel, p: np.ndarray) -> list[np.ndarray]:
 
 
 def _solve_qp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, bool]:
-    import qpsolvers
-
     P, q, _c, Jg, g0, _Hg, Jh, h0 = _quadratic_numbers(ll, p)
     n = ll.n_y
-    P = 0.5 * (P + P.T)
-    problem = qpsolvers.Problem(
+    y, ok = solve_qp(
         P,
         q.ravel(),
-        G=Jg.reshape(ll.n_g, n) if ll.n_g else None,
-        h=-g0.ravel() if ll.n_g else None,
-        A=Jh.reshape(ll.n_h, n) if ll.n_h else None,
-        b=-h0.ravel() if ll.n_h else None,
+        Jg.reshape(ll.n_g, n) if ll.n_g else None,
+        -g0.ravel() if ll.n_g else None,
+        Jh.reshape(ll.n_h, n) if ll.n_h else None,
+        -h0.ravel() if ll.n_h else None,
     )
-    sol = qpsolvers.solve_problem(
-        problem, solver="proxqp", eps_abs=1e-11, eps_rel=0.0, max_iter=100000
-    )
-    if sol.x is None or not sol.found:
-        return np.full(n, np.nan), "proxqp", False
-    return np.asarray(sol.x, dtype=float), "proxqp", True
+    return (y if ok else np.full(n, np.nan)), "proxqp", ok
 
 
 def _solve_qcqp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, bool]:
@@ -133,7 +126,7 @@ def _solve_qcqp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, b
         cons.append(Jh.reshape(ll.n_h, n) @ y + h0.ravel() == 0)
     prob = cp.Problem(cp.Minimize(quad(P) + q.ravel() @ y), cons)
     try:
-        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11)
+        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
     except cp.error.SolverError:
         return np.full(n, np.nan), "cvxpy/clarabel", False
     ok = prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and y.value is not None

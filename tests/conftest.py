@@ -21,3 +21,12 @@ def shared_dir() -> Path:
     if not path.is_dir():
         pytest.skip(f"../shared not found at {path}; set SICNAV_SHARED to run data tests")
     return path
+
+
+# Hypothesis: deterministic by default (same examples every run, as CI needs); set
+# HYPOTHESIS_PROFILE=explore to draw fresh random examples.
+from hypothesis import settings as _hyp_settings  # noqa: E402
+
+_hyp_settings.register_profile("deterministic", derandomize=True, database=None)
+_hyp_settings.register_profile("explore", derandomize=False)
+_hyp_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))

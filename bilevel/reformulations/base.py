@@ -50,8 +50,11 @@ class HomotopyOptions:
     def schedule(self) -> list[float]:
         out, s = [], float(self.sigma_0)
         while len(out) < self.max_homotopy_iter:
-            out.append(max(s, self.sigma_N))
-            if s <= self.sigma_N:
+            value = max(s, self.sigma_N)
+            if out and value >= out[-1]:  # rounding (1e-10 * (1 + eps)) would repeat sigma_N
+                break
+            out.append(value)
+            if s <= self.sigma_N * (1.0 + 1e-9):
                 break
             s *= self.kappa
         return out

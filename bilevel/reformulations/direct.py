@@ -17,9 +17,11 @@ from .base import HomotopyOptions, RelaxedNLP, relaxed_nlp, split_sign_condition
 
 @dataclass
 class DirectOptions(HomotopyOptions):
-    """`product_equality`: G_i H_i = 0 (True) or G_i H_i <= 0 (False; same set given G, H >= 0)."""
+    """`product_equality`: G_i H_i = 0 (True) or G_i H_i <= 0 (False, default: the same set given
+    G, H >= 0, and IPOPT copes better with it: with the equality it declares small KKT systems
+    infeasible from a zero start)."""
 
-    product_equality: bool = True
+    product_equality: bool = False
     max_homotopy_iter: int = 1
 
 

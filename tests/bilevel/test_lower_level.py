@@ -103,7 +103,8 @@ def test_kkt_stationarity_matches_hand_derivative():
     kkt = bl.derive_kkt(ll)
     rng = np.random.default_rng(0)
     for _ in range(5):
-        yv, pv, lam, nu = rng.standard_normal(2), rng.standard_normal(2), rng.random(1), rng.random(1)
+        yv, pv = rng.standard_normal(2), rng.standard_normal(2)
+        lam, nu = rng.random(1), rng.random(1)
         stat, g, h = (np.array(v).ravel() for v in kkt.function(yv, pv, lam, nu))
         expected = 2 * (yv - pv) + lam[0] * np.ones(2) + nu[0] * np.array([1.0, -1.0])
         np.testing.assert_allclose(stat, expected, atol=1e-12)
