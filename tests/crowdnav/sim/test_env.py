@@ -103,17 +103,21 @@ def test_goal_terminates_and_time_limit_truncates():
     assert np.linalg.norm(record.robot_positions[-1] - record.robot_goal) < 0.25
 
 
-def test_collision_does_not_end_the_episode():
+def test_collision_does_not_end_the_episode_or_cancel_success():
+    """go_straight drives through the humans standing near the goal of `blocked-goal`."""
     env = CrowdNavEnv(scenario_set="blocked-goal", human_model="orca")
-    env.reset(options={"scenario": 0})
-    collided = False
-    for _ in range(60):
-        _, reward, terminated, truncated, info = env.step(go_straight(env._observation()))
-        collided |= info["collision"]
-        if terminated or truncated:
-            break
-    assert collided or terminated  # either it pushed through or reached the goal
-    assert not truncated
+    obs, _ = env.reset(options={"scenario": 0})
+    steps = []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, info = env.step(go_straight(obs))
+        steps.append((info["collision"], terminated, reward))
+    collided_and_went_on = [i for i, (c, t, _) in enumerate(steps) if c and not t]
+    assert collided_and_went_on, "expected the robot to touch a standing human on its way"
+    assert terminated and info["success"]
+    penalised = steps[collided_and_went_on[0]]
+    free = steps[collided_and_went_on[0] - 3]
+    assert not free[0] and penalised[2] < free[2]  # collision penalty in the reward
 
 
 def test_walls_stop_the_robot_and_are_reported():
