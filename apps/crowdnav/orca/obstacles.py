@@ -359,8 +359,10 @@ def obstacle_lines(
                 n = math.sqrt(dist_sq2)
                 count = _push(out_pts, out_dirs, count, 0.0, 0.0, -r2y / n, r2x / n)
             continue
-        if s >= 0.0 and s < 1.0 and dist_sq_line <= r_sq:
-            # Collision with the segment itself.
+        if s >= 0.0 and s <= 1.0 and dist_sq_line <= r_sq:
+            # Collision with the segment itself. (RVO2 tests s < 1 and so leaves s == 1
+            # with the right vertex in collision to the leg code, which takes the square
+            # root of a negative number: we close that hole and otherwise agree.)
             count = _push(out_pts, out_dirs, count, 0.0, 0.0, -unit_dirs[o1, 0], -unit_dirs[o1, 1])
             continue
 

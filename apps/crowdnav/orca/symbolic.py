@@ -25,7 +25,10 @@ Expr = Any  # casadi SX / MX / DM or a float
 
 
 def _safe_sqrt(x: Expr) -> Expr:
-    return ca.sqrt(ca.fmax(x, GUARD * GUARD))
+    """``sqrt(x)`` for ``x > GUARD**2``; below, the line ``max(x, 0) / GUARD`` (exactly 0 at
+    0, within GUARD of the root, slope 1 / GUARD): finite value and derivative everywhere."""
+    g2 = GUARD * GUARD
+    return ca.if_else(x > g2, ca.sqrt(ca.fmax(x, g2)), ca.fmax(x, 0.0) / GUARD)
 
 
 def _safe_div(x: Expr, y: Expr) -> Expr:
@@ -224,7 +227,7 @@ def segment_halfplane(
     # An oblique view is impossible here for a segment (both vertices convex), so no skip.
     result = _pick(ca.logic_and(s < 0.0, d1 <= r_sq), coll_left,
                    _pick(ca.logic_and(s > 1.0, d2 <= r_sq), coll_right,
-                         _pick(ca.logic_and(ca.logic_and(s >= 0.0, s < 1.0), d_line <= r_sq),
+                         _pick(ca.logic_and(ca.logic_and(s >= 0.0, s <= 1.0), d_line <= r_sq),
                                coll_seg, no_collision)))
     qx, qy, dx, dy, valid = result
     # Exactly on the segment's line: RVO2 sees neither edge.

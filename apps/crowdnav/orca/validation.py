@@ -17,8 +17,8 @@ def as_points(name: str, value: object, n: int | None = None) -> np.ndarray:
             f"{name} must have shape ({n}, 2) to match positions, got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(f"{name} has a non-finite value at {tuple(bad)}: {arr[tuple(bad)]}")
+        bad = tuple(int(k) for k in np.argwhere(~np.isfinite(arr))[0])
+        raise ValueError(f"{name} has a non-finite value at {bad}: {arr[bad]}")
     return np.ascontiguousarray(arr)
 
 

@@ -179,12 +179,12 @@ def test_reference_python_path_equals_jit(tmp_path) -> None:
 
     here = Path(__file__).parent
     script = (
-        "import sys, numpy as np; sys.path.insert(0, %r)\n"
+        f"import sys, numpy as np; sys.path.insert(0, {str(here)!r})\n"
         "from orca_scenes import random_scene\n"
         "from crowdnav.orca import compute_velocities\n"
         "out = [compute_velocities(*s.args(), **s.kwargs()) for s in "
         "(random_scene(k, polygon=True) for k in range(6))]\n"
-        "np.save(sys.argv[1], np.concatenate(out))\n" % str(here)
+        "np.save(sys.argv[1], np.concatenate(out))\n"
     )
     target = tmp_path / "ref.npy"
     env = dict(os.environ, CROWDNAV_ORCA_JIT="0")
