@@ -14,7 +14,9 @@ import bilevel as bl
 def test_licq_fails_for_collinear_active_constraints_and_names_them():
     y, p = ca.SX.sym("y", 2), ca.SX.sym("p")
     ll = bl.ConvexLowerLevel(
-        y, p, ca.sumsqr(y),
+        y,
+        p,
+        ca.sumsqr(y),
         [1 - y[0] - y[1], 2 - 2 * y[0] - 2 * y[1], y[0] - 5],
         inequality_names=["line", "same_line_scaled", "cap"],
     )

@@ -1,0 +1,164 @@
+"""MPCC standard form: pair kinds, natural residuals, canonical lifting, JSON files."""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import bilevel as bl
+from bilevel.mpcc import PairKind
+
+INF = np.inf
+
+
+def _mixed_mpcc() -> bl.MPCC:
+    """One pair of every kind on five variables (G_i = w_i, H_i = w_{i+5} + c_i)."""
+    w = ca.SX.sym("w", 10)
+    G = w[:5]
+    H = w[5:] + ca.DM([0.0, 0.0, 0.0, 0.0, 1.0])
+    return bl.MPCC(
+        w=w,
+        f=ca.sumsqr(w),
+        G=G,
+        H=H,
+        lbG=[0, 0, 0, -INF, -INF],
+        lbH=[0, 2.0, -INF, -1.0, 0.0],
+        ubH=[INF, 5.0, 3.0, 1.0, INF],
+    )
+
+
+def test_pair_kinds_are_classified():
+    m = _mixed_mpcc()
+    assert m.kinds == [
+        PairKind.STANDARD,
+        PairKind.STANDARD,
+        PairKind.UPPER_ONLY,
+        PairKind.BOX,
+        PairKind.BOX,
+    ]
+
+
+def test_natural_residual_formulas_per_kind():
+    m = _mixed_mpcc()
+    w = np.array([0.3, 0.5, 0.2, -0.4, 0.7, 0.1, 2.25, 2.5, 0.2, 0.0])
+    G = w[:5]
+    H = w[5:] + np.array([0, 0, 0, 0, 1.0])
+    expected = [
+        abs(min(G[0], H[0])),  # standard
+        abs(min(G[1], H[1] - 2.0)),  # shifted lower bound
+        abs(min(G[2], 3.0 - H[2])),  # upper-only
+        abs(H[3] - np.clip(H[3] - G[3], -1.0, 1.0)),  # box, interior H: |G| unless clipped
+        abs(H[4] - max(H[4] - G[4], 0.0)),  # box with l = 0, u = inf: the standard pair
+    ]
+    np.testing.assert_allclose(m.natural_residuals(w), expected, atol=1e-15)
+    # the residual is never the product
+    assert m.complementarity_residual(w) == pytest.approx(max(expected))
+
+
+def test_residual_zero_at_box_pair_solutions():
+    w = ca.SX.sym("w", 2)
+    m = bl.MPCC(w=w, f=0, G=w[0], H=w[1], lbG=[-INF], lbH=[-1.0], ubH=[1.0])
+    for point in (
+        [0.7, -1.0],
+        [-0.3, 1.0],
+        [0.0, 0.2],
+    ):  # H at l with G>=0, at u with G<=0, interior
+        assert m.complementarity_residual(np.array(point)) == 0.0
+    assert m.complementarity_residual(np.array([-0.5, -1.0])) == pytest.approx(0.5)
+
+
+def test_constraint_violation_covers_bounds_and_signs():
+    w = ca.SX.sym("w", 2)
+    m = bl.MPCC(w=w, f=0, g=w[0] + w[1], lbg=[0], ubg=[1], G=w[0], H=w[1], lbw=[-1, -1], ubw=[1, 1])
+    assert m.constraint_violation(np.array([0.5, 0.0])) == 0.0
+    assert m.constraint_violation(np.array([-0.2, 0.0])) == pytest.approx(0.2)  # G < 0 and g < 0
+    assert m.constraint_violation(np.array([1.5, 0.0])) == pytest.approx(0.5)  # ubw and ubg
+
+
+def test_canonical_lifting_solves_box_mcp():
+    # min (w0 - 2)^2 + (w1 - 3)^2 with G = w0 free against H = w1 in [0, 1]:
+    # H = 1 needs G <= 0 (w0 <= 0): best (0, 1), f = 8; H = 0 needs w0 >= 0: (2, 0), f = 9;
+    # 0 < H < 1 needs w0 = 0: f > 8. So w = (0, 1), f = 8.
+    w = ca.SX.sym("w", 2)
+    m = bl.MPCC(
+        w=w,
+        f=(w[0] - 2) ** 2 + (w[1] - 3) ** 2,
+        G=w[0],
+        H=w[1],
+        lbG=[-INF],
+        lbH=[0.0],
+        ubH=[1.0],
+        w0=[0.5, 0.5],
+    )
+    cm = m.canonical()
+    assert cm.n_lifted == 2 and cm.n_comp == 2
+    res = bl.MPCCSolver(m, "scholtes").solve()
+    assert res.success
+    np.testing.assert_allclose(res.w, [0.0, 1.0], atol=1e-6)
+    assert res.objective == pytest.approx(8.0, abs=1e-6)
+
+
+def test_mismatched_pair_sizes_and_bad_bounds():
+    w = ca.SX.sym("w", 3)
+    with pytest.raises(bl.DeclarationError, match="same length"):
+        bl.MPCC(w=w, f=0, G=w[:2], H=w[2])
+    with pytest.raises(bl.DeclarationError, match="NaN"):
+        bl.MPCC(w=w, f=0, G=w[0], H=w[1], lbw=[0, np.nan, 0])
+    with pytest.raises(bl.DeclarationError, match="lbw must have 3 entries, got 2"):
+        bl.MPCC(w=w, f=0, G=w[0], H=w[1], lbw=[0, 0])
+    with pytest.raises(bl.DeclarationError, match="exceeds"):
+        bl.MPCC(w=w, f=0, G=w[0], H=w[1], lbw=[1, 0, 0], ubw=[0, 1, 1])
+    with pytest.raises(bl.DeclarationError, match="lbG must be 0 or -inf"):
+        bl.MPCC(w=w, f=0, G=w[0], H=w[1], lbG=[1.0])
+
+
+def test_json_round_trip(tmp_path):
+    m = _mixed_mpcc()
+    path = tmp_path / "mixed.json"
+    m.to_json(path)
+    back = bl.MPCC.from_json(path)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        x = rng.standard_normal(m.n_w)
+        a, b = m.evaluate(x), back.evaluate(x)
+        for key in ("f", "G", "H"):
+            np.testing.assert_allclose(a[key], b[key])
+    np.testing.assert_array_equal(back.lbH, m.lbH)
+    np.testing.assert_array_equal(back.ubH, m.ubH)
+    assert back.kinds == m.kinds
+
+
+def test_malformed_json_errors_name_file_and_key(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(bl.MPCCFormatError, match="bad.json.*not valid JSON"):
+        bl.MPCC.from_json(bad)
+    partial = tmp_path / "partial.json"
+    partial.write_text(json.dumps({"w": "", "lbw": [0.0]}))
+    with pytest.raises(bl.MPCCFormatError, match="missing keys"):
+        bl.MPCC.from_json(partial)
+    m = _mixed_mpcc()
+    good = tmp_path / "good.json"
+    m.to_json(good)
+    data = json.loads(good.read_text())
+    data["f_fun"] = "garbage"
+    broken = tmp_path / "broken.json"
+    broken.write_text(json.dumps(data))
+    with pytest.raises(bl.MPCCFormatError, match="cannot deserialize 'f_fun'"):
+        bl.MPCC.from_json(broken)
+    with pytest.raises(bl.MPCCFormatError, match="not found"):
+        bl.MPCC.from_json(tmp_path / "missing.json")
+
+
+def test_mpeclib_files_load(shared_dir):
+    files = sorted((shared_dir / "data" / "mpeclib").glob("*.nl.json"))
+    assert len(files) == 86
+    small = [f for f in files if f.stat().st_size < 200_000]
+    for f in small:
+        m = bl.MPCC.from_json(f)
+        val = m.evaluate(np.clip(m.w0, m.lbw, m.ubw))
+        assert np.isfinite(val["f"]), f.name
+        assert len(m.kinds) == m.n_comp
