@@ -47,7 +47,7 @@ _DEFAULT_NLP_OPTIONS: dict[str, dict[str, Any]] = {
     },
     "fatrop": {
         "print_time": False,
-        "structure_detection": "auto",
+        "structure_detection": "none",
         "fatrop.print_level": 0,
     },
 }
@@ -86,7 +86,13 @@ def build_nlp_solver(
             f"unknown NLP backend {backend!r}; available: {list(NLP_BACKENDS)}"
         )
     opts = dict(_DEFAULT_NLP_OPTIONS[backend])
-    for key, value in (options or {}).items():
+    user = dict(options or {})
+    if backend == "sqpmethod" and user.get("qpsol", "qrqp") != "qrqp":
+        opts.pop("qpsol_options")  # the defaults are qrqp's; other QP solvers take their own
+    if backend == "fatrop":
+        # fatrop must know which rows are equalities (its structure detection relies on it)
+        opts["equality"] = [bool(lo == hi) for lo, hi in zip(nlp.lbg, nlp.ubg, strict=True)]
+    for key, value in user.items():
         if isinstance(value, dict) and isinstance(opts.get(key), dict):
             opts[key] = {**opts[key], **value}
         else:
