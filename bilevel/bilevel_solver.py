@@ -16,6 +16,7 @@ import numpy as np
 
 from .problem import BilevelProblem, LowerLevelHandle
 from .solve import MPCCResult, MPCCSolver
+from .stationarity import StationarityChecker
 from .verify import Certificate, certify_lower_level
 
 
@@ -84,6 +85,7 @@ class BilevelSolver:
         self.mpcc = problem.to_mpcc()
         self.mpcc_solver = MPCCSolver(self.mpcc, strategy, nlp, strategy_options, nlp_options)
         self.certify = certify
+        self._stationarity: StationarityChecker | None = None
         handles = problem.lower_levels
         self._ll_args = ca.Function(
             "ll_args",
@@ -114,6 +116,10 @@ class BilevelSolver:
 
     def certificate(self, w: np.ndarray, p: np.ndarray, res: MPCCResult) -> Certificate:
         cert = Certificate(res.complementarity_residual, res.constraint_violation)
+        if res.z is not None:
+            if self._stationarity is None:
+                self._stationarity = StationarityChecker(self.mpcc_solver.canonical)
+            cert.stationarity = self._stationarity.classify(res.z, p).kind
         handles = self.problem.lower_levels
         if not handles:
             return cert

@@ -42,6 +42,7 @@ class Certificate:
     complementarity_residual: float
     constraint_violation: float
     lower_levels: list[LowerLevelCertificate] = field(default_factory=list)
+    stationarity: str | None = None  # "S", "M", "C", "weak", "none", "undecided" (see stationarity)
 
     @property
     def max_value_gap(self) -> float:
@@ -63,6 +64,7 @@ class Certificate:
         lines = [
             f"complementarity residual {self.complementarity_residual:.2e}, "
             f"constraint violation {self.constraint_violation:.2e}"
+            + (f", {self.stationarity}-stationary" if self.stationarity else "")
         ]
         for c in self.lower_levels:
             lines.append(
