@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -250,6 +251,13 @@ def check_slater(
     )
 
 
+@lru_cache(maxsize=256)
+def _licq_jacobians(ll: ConvexLowerLevel) -> ca.Function:
+    return ca.Function(
+        "licq_jacobians", [ll.y, ll.p], [ll.g, ca.jacobian(ll.g, ll.y), ca.jacobian(ll.h, ll.y)]
+    )
+
+
 def check_licq(
     ll: ConvexLowerLevel, y: np.ndarray, p: np.ndarray, active_tol: float = 1e-7
 ) -> LICQResult:
@@ -260,10 +268,7 @@ def check_licq(
     """
     y = np.asarray(y, dtype=float).ravel()
     p = np.asarray(p, dtype=float).ravel()
-    jac = ca.Function(
-        "licq_jacobians", [ll.y, ll.p], [ll.g, ca.jacobian(ll.g, ll.y), ca.jacobian(ll.h, ll.y)]
-    )
-    gval, jg, jh = (np.array(v) for v in jac(y, p))
+    gval, jg, jh = (np.array(v) for v in _licq_jacobians(ll)(y, p))
     gval = gval.ravel()
     active_idx = [i for i in range(ll.n_g) if abs(gval[i]) <= active_tol]
     names = [ll.inequality_names[i] for i in active_idx] + list(ll.equality_names)

@@ -18,6 +18,7 @@ import numpy as np
 
 from .lower_level import ConvexLowerLevel
 from .qp import solve_qp
+from .qualification import check_licq
 
 
 @dataclass
@@ -29,6 +30,8 @@ class LowerLevelCertificate:
     distance: float  # ||y_found - y*||_inf (nan when y* is not unique)
     y_star: np.ndarray
     solver_ok: bool
+    licq: bool = True  # active-constraint gradients independent at y_found (unique multipliers)
+    dependent: list[list[str]] = field(default_factory=list)  # names, where LICQ fails
 
     def ok(self, tol: float = 1e-6) -> bool:
         dist_ok = np.isnan(self.distance) or self.distance <= np.sqrt(tol) * 10
@@ -70,6 +73,7 @@ class Certificate:
             lines.append(
                 f"  {c.name}: gap {c.value_gap:.2e}, infeasibility {c.infeasibility:.2e}, "
                 f"|y-y*| {c.distance:.2e} ({c.method}{'' if c.solver_ok else ', solver FAILED'})"
+                + ("" if c.licq else f"; LICQ fails: {c.dependent}")
             )
         return "\n".join(lines)
 
@@ -170,4 +174,7 @@ def certify_lower_level(
         dist = float(np.max(np.abs(y_found - y_star))) if _strongly_convex(ll) else np.nan
     else:
         gap, dist = np.inf, np.inf
-    return LowerLevelCertificate(name or ll.name, method, gap, infeas, dist, y_star, ok)
+    licq = check_licq(ll, y_found, p, active_tol=1e-6)
+    return LowerLevelCertificate(
+        name or ll.name, method, gap, infeas, dist, y_star, ok, licq.holds, licq.dependent
+    )

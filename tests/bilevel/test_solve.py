@@ -143,3 +143,15 @@ def test_many_lower_levels_share_one_kkt_derivation():
     res = bl.solve(prob, "scholtes")
     assert res.success and res.certificate.ok()
     assert len(res.certificate.lower_levels) == 20
+
+
+def test_certificate_names_licq_failure_at_bards_optimum():
+    # at (x, y) = (1, 0) both c1: -3x + y + 3 <= 0 and y >= 0 are active with gradients +-1 in y:
+    # the multipliers are not unique (only lam_c1 - lam_y = 3.5 is fixed), which the
+    # certificate must say
+    prob, _, _ = build_bard()
+    cert = bl.solve(prob, "scholtes").certificate
+    (ll_cert,) = cert.lower_levels
+    assert not ll_cert.licq
+    assert ll_cert.dependent == [["c1", "y_nonneg"]]
+    assert "LICQ fails" in str(cert)
