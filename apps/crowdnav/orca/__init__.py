@@ -47,3 +47,10 @@ __all__ += [
     "relaxed_velocities",
     "solve_relaxed_rows",
 ]
+
+from .lower_level import orca_lower_level, orca_parameters  # noqa: E402
+from .lower_level import register as _register  # noqa: E402
+
+_register()  # model "orca" in bilevel.registry
+
+__all__ += ["orca_lower_level", "orca_parameters"]

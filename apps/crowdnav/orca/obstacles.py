@@ -7,6 +7,7 @@ counter-clockwise (agents outside). Every vertex ``v`` starts the edge ``v -> ne
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -49,11 +50,26 @@ def _left_of(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
 
 
 def build_obstacles(obstacles: Sequence[np.ndarray] | None) -> ObstacleSet:
-    """Validate obstacle vertex arrays and link them as RVO2's ``addObstacle`` does.
+    """Validate obstacle vertex arrays and link them as RVO2's ``addObstacle`` does, then
+    build RVO2's obstacle tree (see :class:`ObstacleSet`).
 
-    Raises ValueError naming ``obstacles[i]`` for a bad shape, a non-finite vertex or a
-    zero-length edge.
+    Results are cached by content (static obstacles are passed again every step), so a
+    repeated call costs one hash. Raises ValueError naming ``obstacles[i]`` for a bad
+    shape, a non-finite vertex or a zero-length edge.
     """
+    key = []
+    for obstacle in obstacles or []:
+        arr = np.ascontiguousarray(obstacle, dtype=np.float64)
+        key.append((arr.shape, arr.tobytes()))
+    return _build_cached(tuple(key))
+
+
+@functools.lru_cache(maxsize=64)
+def _build_cached(key: tuple) -> ObstacleSet:
+    return _build([np.frombuffer(data, dtype=np.float64).reshape(shape) for shape, data in key])
+
+
+def _build(obstacles: Sequence[np.ndarray]) -> ObstacleSet:
     pts: list[np.ndarray] = []
     units: list[np.ndarray] = []
     convex: list[bool] = []
@@ -171,7 +187,7 @@ def _with_tree(pts: list, units: list, convex: list, nxt: list, prv: list) -> Ob
 
     build(list(range(len(pts))))
     i64 = np.int64
-    return ObstacleSet(
+    arrays = [
         np.array(pts, dtype=np.float64).reshape(-1, 2),
         np.array(units, dtype=np.float64).reshape(-1, 2),
         np.array(convex, dtype=np.bool_),
@@ -180,7 +196,10 @@ def _with_tree(pts: list, units: list, convex: list, nxt: list, prv: list) -> Ob
         np.array(tree_vertex, dtype=i64),
         np.array(tree_left, dtype=i64),
         np.array(tree_right, dtype=i64),
-    )
+    ]
+    for arr in arrays:
+        arr.setflags(write=False)  # shared through the cache
+    return ObstacleSet(*arrays)
 
 
 @jit

@@ -1,0 +1,107 @@
+"""Relaxed ORCA as a `bilevel` lower level (registered as model "orca").
+
+One agent's relaxed-ORCA problem, declared through the library's public API: variables
+``y = (v_x, v_y, xi)``, parameters the agent's and its neighbours' state, rows from the
+symbolic geometry. The library derives the KKT system; nothing here writes it by hand.
+
+Parameter layout (see :func:`orca_parameters`)::
+
+    p = [p_self (2), v_self (2), v_pref (2), p_nb (2k), v_nb (2k), segments (4s)]
+
+Inequalities ``g <= 0``, in this order: ``k`` agent rows ``rho_j - n_j^T v - xi``, ``s``
+segment rows ``rho - n^T v`` (vacuous ``-1`` where RVO2 adds no line), the speed row
+``||v||^2 - v_max^2`` and the slack row ``-xi``. Neighbours are taken as given (no
+neighbour selection), so pass exactly the neighbours the numeric ORCA would use.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from . import symbolic
+from .relaxed import DEFAULT_SLACK_PENALTY
+
+
+def orca_lower_level(
+    n_neighbours: int,
+    n_segments: int = 0,
+    *,
+    time_horizon: float = 2.0,
+    time_horizon_obst: float = 2.0,
+    dt: float = 0.25,
+    radius: float = 0.3,
+    neighbour_radii: float | Sequence[float] = 0.3,
+    max_speed: float = 1.0,
+    slack_penalty: float = DEFAULT_SLACK_PENALTY,
+    name: str = "orca",
+):
+    """The relaxed-ORCA lower level of one agent with ``n_neighbours`` agents and
+    ``n_segments`` segment obstacles (a ``bilevel.ConvexLowerLevel``)."""
+    import bilevel as bl
+
+    k, s = int(n_neighbours), int(n_segments)
+    if k < 0 or s < 0:
+        raise ValueError(f"n_neighbours and n_segments must be >= 0, got {k} and {s}")
+    radii = np.broadcast_to(np.asarray(neighbour_radii, dtype=float), (k,))
+    for label, value in (("time_horizon", time_horizon), ("time_horizon_obst", time_horizon_obst),
+                         ("dt", dt), ("max_speed", max_speed), ("slack_penalty", slack_penalty)):
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"{label} must be a finite positive number, got {value!r}")
+    if radius < 0 or np.any(radii < 0):
+        raise ValueError(f"radii must be non-negative, got radius={radius}, "
+                         f"neighbour_radii={radii.tolist()}")
+    y = ca.SX.sym(f"{name}_y", 3)
+    p = ca.SX.sym(f"{name}_p", 6 + 4 * k + 4 * s)
+    v, xi = y[0:2], y[2]
+    p_self, v_self, v_pref = p[0:2], p[2:4], p[4:6]
+    rows: list[ca.SX] = []
+    names: list[str] = []
+    for j in range(k):
+        n, rho = symbolic.agent_halfplane(p_self, v_self, p[6 + 2 * j: 8 + 2 * j],
+                                          p[6 + 2 * k + 2 * j: 8 + 2 * k + 2 * j],
+                                          radius + float(radii[j]), time_horizon, dt)
+        rows.append(rho - ca.dot(n, v) - xi)
+        names.append(f"agent_{j}")
+    base = 6 + 4 * k
+    for i in range(s):
+        seg = p[base + 4 * i: base + 4 * i + 4]
+        n, rho, _valid = symbolic.segment_halfplane(p_self, v_self, radius, time_horizon_obst,
+                                                    seg[0:2], seg[2:4], max_speed)
+        rows.append(rho - ca.dot(n, v))
+        names.append(f"segment_{i}")
+    rows += [ca.sumsqr(v) - max_speed**2, -xi]
+    names += ["speed", "slack"]
+    return bl.ConvexLowerLevel(
+        variables=y,
+        parameters=p,
+        objective=ca.sumsqr(v - v_pref) + slack_penalty * xi**2,
+        inequalities=rows,
+        name=name,
+        inequality_names=names,
+    )
+
+
+def orca_parameters(p_self, v_self, v_pref, p_neighbours, v_neighbours,
+                    segments: Sequence[np.ndarray] = ()) -> np.ndarray:
+    """Pack one agent's state into the parameter vector of :func:`orca_lower_level`.
+
+    Shapes: p_self, v_self, v_pref (2,); p_neighbours, v_neighbours (k, 2); segments a list
+    of (2, 2) endpoint arrays.
+    """
+    parts = [np.ravel(p_self), np.ravel(v_self), np.ravel(v_pref),
+             np.ravel(p_neighbours), np.ravel(v_neighbours)]
+    parts += [np.ravel(np.asarray(seg, dtype=float).reshape(2, 2)) for seg in segments]
+    return np.concatenate([np.asarray(x, dtype=float) for x in parts])
+
+
+def register() -> bool:
+    """Register "orca" in ``bilevel.registry``; False when ``bilevel`` is not importable."""
+    try:
+        from bilevel import registry
+    except ImportError:  # pragma: no cover - bilevel ships in the same distribution
+        return False
+    registry.register("orca", orca_lower_level)
+    return True
