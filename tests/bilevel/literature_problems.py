@@ -115,9 +115,10 @@ def _box(y: Sequence[Any], lo: float, hi: float) -> list[Any]:
 
 
 _VERTEX = (
-    "verified: vertex enumeration of the high-point polyhedron (all C(n+m+k, n+m) active sets), "
-    "keeping vertices where y is an optimistic lower-level optimum (HiGHS), plus a grid over x "
-    "with the lower level solved by HiGHS"
+    "verified: vertex enumeration of the high-point polyhedron (every choice of n+m active "
+    "constraints), keeping vertices where y is a lower-level optimum (HiGHS), gives F_star at "
+    "the stated point; a grid over x (3001 points in 1-D, 101 x 101 in 2-D, then refined) with "
+    "the LL and the optimistic second stage solved by HiGHS agrees"
 )
 
 
@@ -146,8 +147,8 @@ PROBLEMS: list[LiteratureProblem] = [
         x_star=(1.0,),
         y_star=(0.0,),
         check=(
-            "verified: grid x in [1, 7] step 1e-3 (LL infeasible elsewhere) with the strongly "
-            "convex LL solved by cvxpy/Clarabel; best F = 17.000 at x = 1"
+            "verified: grid x in [0, 50] step 1/60 + refinement (the LL is infeasible outside "
+            "[1, 7]) with the strongly convex LL solved by cvxpy/Clarabel; best F = 17 at x = 1"
         ),
     ),
     LiteratureProblem(
@@ -236,7 +237,10 @@ PROBLEMS: list[LiteratureProblem] = [
         F_star=-12.0,
         x_star=(4.0,),
         y_star=(4.0,),
-        check=_VERTEX,
+        check=(
+            _VERTEX + "; the same two checks on the printed version give F = -2 at (2, 1), and "
+            "there the follower answers x = 4 with y = 0"
+        ),
     ),
     LiteratureProblem(
         key="bard1984_ex1",
@@ -405,9 +409,7 @@ PROBLEMS: list[LiteratureProblem] = [
         F_star=-29.2,
         x_star=(0.0, 0.9),
         y_star=(0.0, 0.6, 0.4, 0.0, 0.0, 0.0),
-        check=_VERTEX.replace(
-            "all C(n+m+k, n+m) active sets", "active sets with the 3 equalities always active"
-        ),
+        check=_VERTEX + " (the 3 equalities always active)",
     ),
     LiteratureProblem(
         key="savard1989",
@@ -435,7 +437,10 @@ PROBLEMS: list[LiteratureProblem] = [
         F_star=-14.6,
         x_star=(0.0, 0.65),
         y_star=(0.0, 0.3, 0.0),
-        check=_VERTEX,
+        check=(
+            _VERTEX + "; the grid needs x in [0, 1]^2 at step 0.005: at step 0.1 it misses the "
+            "thin optimal region and finds only the local value -12 at x = (0.5, 0.8)"
+        ),
     ),
     LiteratureProblem(
         key="bard1991_ex22",
@@ -491,8 +496,9 @@ PROBLEMS: list[LiteratureProblem] = [
         x_star=(2.0,),
         y_star=(6.0, 0.0),
         check=(
-            "verified: grid x in [2, 4] step 1e-3 with the LP lower level solved by HiGHS and "
-            "the optimistic second stage (min F over the LL optimal face) by HiGHS"
+            "verified: grid x in [2, 4] step 2/3000 + refinement with the LP lower level solved "
+            "by HiGHS and the optimistic second stage (min F over the LL optimal face) by HiGHS; "
+            "best F = 2 at x = 2, y = (6, 0); by hand, F = x for x > 2"
         ),
     ),
     LiteratureProblem(
@@ -523,9 +529,12 @@ PROBLEMS: list[LiteratureProblem] = [
         y_star=(-10.0, -10.0),
         other_optima=(((0.0, 30.0), (-10.0, 10.0)),),
         check=(
-            "verified: grid over [0, 50]^2 step 0.25 with the strongly convex LL solved in closed "
-            "form (clip of x - 20 to [-10, min(20, (x - 10)/2)]) and cross-checked by cvxpy; "
-            "best F = 0 on the segment x1 = 0, ... (see note)"
+            "verified: grid over [0, 50]^2 step 0.5 (+ refinement) with the strongly convex LL "
+            "solved by cvxpy/Clarabel: best F = 0 at x = (0, 0); analytically the LL separates, "
+            "y_i = clip(x_i - 20, -10, (x_i - 10)/2), F = c(x1) + c(x2) - 60 with c piecewise "
+            "linear, minimal (= 30) exactly at x_i in {0, 30}; of those four points only (0, 0) "
+            "and (0, 30) satisfy the upper constraint, so these are the two global optima, and "
+            "(25, 30) with F = 5 is a local optimum where that constraint stops x1"
         ),
     ),
     LiteratureProblem(
@@ -548,7 +557,11 @@ PROBLEMS: list[LiteratureProblem] = [
         F_star=225.0,
         x_star=(20.0, 5.0),
         y_star=(10.0, 5.0),
-        check="",
+        check=(
+            "verified: grid x1 in [0, 25] step 0.25, x2 in [0, 15] step 0.25 (covers the "
+            "upper-level feasible triangle) + refinement, LL (projection onto [0, 10]^2) by "
+            "cvxpy/Clarabel; best F = 225 at x = (20, 5)"
+        ),
     ),
     LiteratureProblem(
         key="bard_book1998",
@@ -575,17 +588,25 @@ PROBLEMS: list[LiteratureProblem] = [
         F_star=0.0,
         x_star=(25.0, 30.0),
         y_star=(5.0, 10.0),
-        check="",
+        check=(
+            "verified: grid over [0, 50]^2 step 0.5 + refinement, LP lower level by "
+            "cvxpy/Clarabel with the optimistic second stage (min F over the LL optimal face); "
+            "best F = 0 at x = (25, 30), y = (5, 10) (F >= 0 everywhere, as a sum of squares)"
+        ),
     ),
     LiteratureProblem(
         key="bard1988_ex3",
         source=(
             "BOLIB 'Bard1988Ex3' (after Bard, J. F. (1988), Convex two-level optimization, "
-            "Mathematical Programming 40, 15-27); the same data is BASBLib a_1999_01 "
-            "(Amouzegar, M. A. (1999). A global optimization method for nonlinear bilevel "
-            "programming problems. IEEE Trans. SMC Part B 29(6), 771-777)"
+            "Mathematical Programming 40, 15-27, Example 3); BOLIB lists F = -12.68 as optimal"
         ),
-        library="BOLIB Bard1988Ex3 / BASBLib a_1999_01",
+        library="BOLIB Bard1988Ex3",
+        note=(
+            "not to be confused with BASBLib a_1999_01 (Amouzegar 1999, Example 2), whose upper "
+            "objective has -3 x2^2 instead of -3 x2 and whose optimum is -18.687; BASBLib notes "
+            "that -12.68 is what Amouzegar reported. For the BOLIB data coded here -12.6787 is "
+            "the global optimum (grid check)"
+        ),
         kind="NLP-QP (non-convex upper level)",
         n_x=2,
         n_y=2,
@@ -604,7 +625,14 @@ PROBLEMS: list[LiteratureProblem] = [
         F_star=(29.0 / 32.0) ** 2 - 13.5,
         x_star=(0.0, 2.0),
         y_star=(15.0 / 8.0, 29.0 / 32.0),
-        check="",
+        check=(
+            "verified: grid over [0, 2]^2 step 0.02 (+ refinement; points violating "
+            "x1^2 + 2 x2 <= 4 skipped), LL by cvxpy/Clarabel; best F = -12.678711 at x = (0, 2). "
+            "The LL has a unique solution (y2 sits on its upper bound (3 y1 + x2 - 4)/4 and y1 "
+            "minimises a strictly convex function on that edge); an optimistic second stage with "
+            "a 1e-8 tolerance on the LL value must not be used here: it drifts y by 1e-4 and F by "
+            "-3e-4"
+        ),
     ),
 ]
 
