@@ -90,7 +90,9 @@ class BilevelSolver:
         self._ll_args = ca.Function(
             "ll_args",
             [problem.decision_vector(), problem.p],
-            [ca.vertcat(h.y, h.parameters) for h in handles] if handles else [ca.SX(0, 1)],
+            [ca.vertcat(h.y, h.parameters, h.lam, h.nu) for h in handles]
+            if handles
+            else [ca.SX(0, 1)],
         )
         self.build_time_s = time.perf_counter() - t0
 
@@ -127,9 +129,12 @@ class BilevelSolver:
         args = [args] if len(handles) == 1 else args
         for h, a in zip(handles, args, strict=True):
             a = np.array(a).ravel()
-            n_y = h.lower_level.n_y
+            ll = h.lower_level
+            n_y, n_p = ll.n_y, ll.n_p
             cert.lower_levels.append(
-                certify_lower_level(h.lower_level, a[:n_y], a[n_y:], name=h.name)
+                certify_lower_level(
+                    ll, a[:n_y], a[n_y : n_y + n_p], name=h.name, multipliers=a[n_y + n_p :]
+                )
             )
         return cert
 

@@ -13,8 +13,8 @@ instances cheap.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -24,9 +24,6 @@ from .kkt import KKTSystem, derive_kkt
 from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC
 from .symbols import ExprLike, as_bounds, as_expression_vector, as_symbol_vector
-
-if TYPE_CHECKING:
-    pass
 
 
 @dataclass
@@ -92,6 +89,7 @@ class BilevelProblem:
         self._con_names: list[str] = []
         self.lower_levels: list[LowerLevelHandle] = []
         self._kkt_cache: dict[int, KKTSystem] = {}
+        self._named: dict[str, ca.SX] = {}  # variables declared with `variable(name, ...)`
         if upper_variables is not None:
             x = as_symbol_vector(upper_variables, f"{name}: upper_variables")
             self._add_variable_symbols(x, lbx, ubx, x0)
@@ -124,6 +122,7 @@ class BilevelProblem:
             raise DeclarationError(f"{self.name}: variable {name!r} needs size >= 1, got {size}")
         x = ca.SX.sym(name, int(size))
         self._add_variable_symbols(x, lb, ub, init)
+        self._named[name] = x
         return x
 
     def parameter(self, name: str, size: int = 1, value: object = None) -> ca.SX:
@@ -221,25 +220,49 @@ class BilevelProblem:
             parts += [h.y, h.lam, h.nu]
         return ca.vertcat(*parts)
 
-    def initial_guess(self, values: dict | None = None) -> np.ndarray:
-        """w0 from declared initial values, overridden by {symbol: value} entries."""
+    def initial_guess(
+        self, values: dict | Sequence[tuple[ca.SX | str, object]] | None = None
+    ) -> np.ndarray:
+        """w0 from declared initial values, overridden by the given entries.
+
+        `values` is a sequence of `(symbol, value)` pairs (vector symbols allowed, e.g.
+        `[(x, [1, 2]), (h.y, y0)]`), or a dict keyed by scalar symbols or by symbol names
+        (`{"x": [1, 2]}`; casadi vector symbols cannot be dict keys).
+        """
         parts = [np.concatenate(self._x0) if self._x0 else np.zeros(0)]
         for h in self.lower_levels:
             parts += [h.y_init, np.zeros(h.lower_level.n_g), np.zeros(h.lower_level.n_h)]
         w0 = np.concatenate(parts)
-        if values:
-            w = self.decision_vector()
-            index = {w[i].name(): i for i in range(w.numel())}
-            for sym, val in values.items():
-                sym = as_expression_vector(sym, "initial_guess key")
-                val = np.broadcast_to(np.asarray(val, dtype=float).ravel(), (sym.numel(),))
-                for k in range(sym.numel()):
-                    if not sym[k].is_symbolic() or sym[k].name() not in index:
-                        raise DeclarationError(
-                            f"{self.name}: initial_guess key {sym[k]} is not a decision variable"
-                        )
-                    w0[index[sym[k].name()]] = val[k]
+        if not values:
+            return w0
+        w = self.decision_vector()
+        index = {w[i].name(): i for i in range(w.numel())}
+        by_name = self._symbols_by_name()
+        items = values.items() if isinstance(values, dict) else values
+        for key, val in items:
+            if isinstance(key, str):
+                if key not in by_name:
+                    raise DeclarationError(
+                        f"{self.name}: initial_guess names unknown variable {key!r}; "
+                        f"known: {sorted(by_name)}"
+                    )
+                key = by_name[key]
+            sym = as_expression_vector(key, "initial_guess key")
+            val = np.broadcast_to(np.asarray(val, dtype=float).ravel(), (sym.numel(),))
+            for k in range(sym.numel()):
+                if not sym[k].is_symbolic() or sym[k].name() not in index:
+                    raise DeclarationError(
+                        f"{self.name}: initial_guess key {sym[k]} is not a decision variable"
+                    )
+                w0[index[sym[k].name()]] = val[k]
         return w0
+
+    def _symbols_by_name(self) -> dict[str, ca.SX]:
+        out: dict[str, ca.SX] = {x[i].name(): x[i] for x in self._x for i in range(x.numel())}
+        out.update(self._named)
+        for h in self.lower_levels:
+            out[f"{h.name}.y"], out[f"{h.name}.lam"], out[f"{h.name}.nu"] = h.y, h.lam, h.nu
+        return out
 
     # --- reformulation ------------------------------------------------------------------------
     def to_mpcc(self) -> MPCC:

@@ -1,7 +1,10 @@
 """Named lower-level models: applications register factories (crowdnav registers "orca").
 
 A factory is any callable returning a `ConvexLowerLevel`; `create(name, **kwargs)` calls it.
-The library itself registers nothing problem-specific.
+The library itself registers nothing problem-specific. Applications register either by calling
+`register` on import, or by declaring an entry point in the group `bilevel.models` (crowdnav does
+both), which `get` loads lazily the first time an unknown name is asked for, so that
+`bilevel.registry.create("orca", ...)` works without importing the application first.
 """
 
 from __future__ import annotations
@@ -28,7 +31,20 @@ def register(name: str, factory: LowerLevelFactory, *, overwrite: bool = False) 
     _MODELS[name] = factory
 
 
+ENTRY_POINT_GROUP = "bilevel.models"
+
+
+def _load_entry_points() -> None:
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name not in _MODELS:
+            _MODELS[ep.name] = ep.load()
+
+
 def get(name: str) -> LowerLevelFactory:
+    if name not in _MODELS:
+        _load_entry_points()
     if name not in _MODELS:
         raise DeclarationError(
             f"unknown lower-level model {name!r}; registered: {sorted(_MODELS)} "
@@ -43,4 +59,6 @@ def create(name: str, **kwargs: Any) -> ConvexLowerLevel:
 
 
 def available() -> list[str]:
+    """Registered names, including those declared as entry points."""
+    _load_entry_points()
     return sorted(_MODELS)

@@ -10,6 +10,7 @@ which is why the value gap, not the distance, decides when y* is not unique.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -19,6 +20,10 @@ import numpy as np
 from .lower_level import ConvexLowerLevel
 from .qp import solve_qp
 from .qualification import check_licq
+
+HUGE_MULTIPLIER = 1e6
+SUSPICIOUS_PRODUCT = 1e-4
+NEGATIVE_GAP_TOL = 1e-6
 
 
 @dataclass
@@ -32,6 +37,31 @@ class LowerLevelCertificate:
     solver_ok: bool
     licq: bool = True  # active-constraint gradients independent at y_found (unique multipliers)
     dependent: list[list[str]] = field(default_factory=list)  # names, where LICQ fails
+    max_multiplier: float = 0.0  # largest |lambda| found for this instance
+    max_product: float = 0.0  # largest |lambda_i * g_i(y_found)|: ~0 at a genuine KKT point
+
+    @property
+    def warnings(self) -> list[str]:
+        out = []
+        if self.max_multiplier > HUGE_MULTIPLIER:
+            out.append(
+                f"multiplier {self.max_multiplier:.1e} is huge: Slater or LICQ fails near this "
+                "point, and the MPCC may only reach the bilevel solution set through its "
+                "feasibility tolerance (check the value gap and infeasibility)"
+            )
+        if self.value_gap < -NEGATIVE_GAP_TOL:
+            out.append(
+                f"y_found beats the independent argmin by {-self.value_gap:.1e}: it gains from "
+                "its (within-tolerance) infeasibility, so the bilevel optimum is only approached "
+                "(typical when Slater fails)"
+            )
+        if self.max_product > SUSPICIOUS_PRODUCT:
+            out.append(
+                f"lambda_i * g_i reaches {self.max_product:.1e}: a large multiplier sits on a "
+                "constraint that is violated within tolerance, so this is not an exact KKT point "
+                "(typical when Slater fails: the bilevel optimum is only approached)"
+            )
+        return out
 
     def ok(self, tol: float = 1e-6) -> bool:
         dist_ok = np.isnan(self.distance) or self.distance <= np.sqrt(tol) * 10
@@ -74,6 +104,7 @@ class Certificate:
                 f"  {c.name}: gap {c.value_gap:.2e}, infeasibility {c.infeasibility:.2e}, "
                 f"|y-y*| {c.distance:.2e} ({c.method}{'' if c.solver_ok else ', solver FAILED'})"
                 + ("" if c.licq else f"; LICQ fails: {c.dependent}")
+                + "".join(f"; WARNING {w}" for w in c.warnings)
             )
         return "\n".join(lines)
 
@@ -131,13 +162,25 @@ def _solve_qcqp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, b
     if ll.n_h:
         cons.append(Jh.reshape(ll.n_h, n) @ y + h0.ravel() == 0)
     prob = cp.Problem(cp.Minimize(quad(P) + q.ravel() @ y), cons)
-    try:
-        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-    except cp.error.SolverError:
-        return np.full(n, np.nan), "cvxpy/clarabel", False
-    ok = prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and y.value is not None
-    y_val = np.asarray(y.value, dtype=float) if y.value is not None else np.full(n, np.nan)
-    return y_val, "cvxpy/clarabel", ok
+    # Clarabel at 1e-10 is accurate to about 1e-6 in y on these cones; when it reports
+    # "inaccurate" there, one step looser is usually optimal, and the better of the two counts.
+    method, best = "cvxpy/clarabel", None
+    for tol in (1e-10, 1e-8):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol)
+        except cp.error.SolverError:
+            continue
+        if y.value is None:
+            continue
+        if prob.status == cp.OPTIMAL:
+            return np.asarray(y.value, dtype=float), method, True
+        if prob.status == cp.OPTIMAL_INACCURATE and best is None:
+            best = np.asarray(y.value, dtype=float)
+    if best is not None:
+        return best, method + " (inaccurate)", True
+    return np.full(n, np.nan), method, False
 
 
 @lru_cache(maxsize=64)
@@ -157,7 +200,11 @@ def _solve_nlp(ll: ConvexLowerLevel, p: np.ndarray) -> tuple[np.ndarray, str, bo
 
 
 def certify_lower_level(
-    ll: ConvexLowerLevel, y_found: np.ndarray, p: np.ndarray, name: str | None = None
+    ll: ConvexLowerLevel,
+    y_found: np.ndarray,
+    p: np.ndarray,
+    name: str | None = None,
+    multipliers: np.ndarray | None = None,
 ) -> LowerLevelCertificate:
     """Compare y_found with an independently computed argmin at parameters p."""
     y_found = np.asarray(y_found, dtype=float).ravel()
@@ -175,6 +222,20 @@ def certify_lower_level(
     else:
         gap, dist = np.inf, np.inf
     licq = check_licq(ll, y_found, p, active_tol=1e-6)
+    lam = np.zeros(0) if multipliers is None else np.asarray(multipliers, dtype=float).ravel()
+    lam_max = float(np.max(np.abs(lam))) if lam.size else 0.0
+    lam_g = lam[: ll.n_g]
+    product = float(np.max(np.abs(lam_g * g_found))) if lam_g.size == g_found.size > 0 else 0.0
     return LowerLevelCertificate(
-        name or ll.name, method, gap, infeas, dist, y_star, ok, licq.holds, licq.dependent
+        name or ll.name,
+        method,
+        gap,
+        infeas,
+        dist,
+        y_star,
+        ok,
+        licq.holds,
+        licq.dependent,
+        lam_max,
+        product,
     )

@@ -204,3 +204,7 @@ def test_dempe_dutta_slater_failure_is_only_approached() -> None:
     assert y != 0.0 and y**2 <= 1e-6, "y sits inside the feasibility tolerance, not at 0"
     # the exact KKT system at y = 0 forces x = 0
     assert abs(res.value(built.x) ** 2 + 2 * lam * y) <= 1e-6
+    # the certificate flags it: y_found beats the true argmin y* = 0 thanks to its infeasibility
+    (ll_cert,) = res.certificate.lower_levels
+    assert ll_cert.value_gap < -1e-6
+    assert any("beats the independent argmin" in w for w in ll_cert.warnings), str(res.certificate)

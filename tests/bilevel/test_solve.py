@@ -155,3 +155,15 @@ def test_certificate_names_licq_failure_at_bards_optimum():
     assert not ll_cert.licq
     assert ll_cert.dependent == [["c1", "y_nonneg"]]
     assert "LICQ fails" in str(cert)
+
+
+def test_initial_guess_accepts_vector_symbols_and_names():
+    prob, t, x, h = _parametric_problem()
+    w0 = prob.initial_guess([(x, [0.1, 0.2]), (h.y, [0.3, 0.4])])
+    w0_named = prob.initial_guess({"x": [0.1, 0.2], "projection_0.y": [0.3, 0.4]})
+    np.testing.assert_array_equal(w0, w0_named)
+    np.testing.assert_array_equal(w0[:4], [0.1, 0.2, 0.3, 0.4])
+    with pytest.raises(bl.DeclarationError, match="unknown variable 'nope'"):
+        prob.initial_guess({"nope": 1.0})
+    with pytest.raises(bl.DeclarationError, match="not a decision variable"):
+        prob.initial_guess([(t, [0.0, 0.0])])  # a parameter, not a variable
