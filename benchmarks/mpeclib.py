@@ -10,7 +10,8 @@ Prints ONE JSON object on stdout (summary per strategy and one row per problem a
 progress goes to stderr.
 
 A strategy entry is a strategy name, optionally followed by `/key=value` options that go to
-`strategy_options` (or to `nlp_options` with an `nlp.` prefix, or to the solver with `solver.`),
+`strategy_options` (or to `nlp_options` with an `nlp.` prefix, to the `MPCCSolver` constructor
+with `solver.`, to `MPCCSolver.solve` with `solve.`, e.g. `solve.multistart=4`),
 e.g. `scholtes/polish=false` or `penalty/mode=elastic`. An entry may also carry a label:
 `plain=scholtes/polish=false/solver.warm_ipopt=false`.
 
@@ -147,11 +148,14 @@ def parse_spec(entry: str) -> dict[str, Any]:
         "strategy_options": {},
         "nlp_options": {},
         "solver_options": {},
+        "solve_options": {},
     }
     for part in parts[1:]:
         key, _, value = part.partition("=")
         if key.startswith("nlp."):
             spec["nlp_options"][key[4:]] = _literal(value)
+        elif key.startswith("solve."):
+            spec["solve_options"][key[6:]] = _literal(value)
         elif key.startswith("solver."):
             spec["solver_options"][key[7:]] = _literal(value)
         else:
@@ -190,6 +194,7 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
         **extra,
     )
     kwargs: dict[str, Any] = {"multistart": task["multistart"], "seed": task["seed"]}
+    kwargs.update(spec.get("solve_options", {}))
     if "time_limit" in inspect.signature(solver.solve).parameters and task["time_limit"]:
         kwargs["time_limit"] = float(task["time_limit"]) - (time.perf_counter() - t0)
     res = solver.solve(**kwargs)

@@ -192,15 +192,10 @@ class MPCCSolver:
         self.canonical: CanonicalMPCC = mpcc.canonical()
         self.relaxed: RelaxedNLP = self.strategy.relax(self.canonical)
         self._nlp_options = dict(nlp_options or {})
-        first_opts = self._nlp_options
-        if self.ipopt_profile == "warm_all":
-            first_opts = {**WARM_IPOPT_OPTIONS, **self._nlp_options}
         self.solver = build_nlp_solver(
-            self.relaxed, nlp, first_opts, name=f"{mpcc.name}_{strategy}"
+            self.relaxed, nlp, self._nlp_options, name=f"{mpcc.name}_{strategy}"
         )
         self._warm_solver: ca.Function | None = None
-        if self.ipopt_profile == "warm_all":
-            self._warm_solver = self.solver
         cm = self.canonical
         self._pairs = ca.Function("pairs", [cm.z, cm.p], [cm.G, cm.H])
         self._polish_solver: ca.Function | None = None
@@ -213,9 +208,10 @@ class MPCCSolver:
         G, H = (np.array(v).ravel() for v in self._pairs(z, p))
         return float(np.max(np.abs(np.minimum(G, H))))
 
-    def _step_solver(self, k: int) -> ca.Function:
+    def _step_solver(self, k: int, profile: str | None = None) -> ca.Function:
         """The nlpsol for homotopy step k (k = 0 is the first step of a solve)."""
-        if k == 0 or self.ipopt_profile == "default":
+        profile = self.ipopt_profile if profile is None else profile
+        if profile == "default" or (k == 0 and profile == "warm"):
             return self.solver
         if self._warm_solver is None:
             opts = {**WARM_IPOPT_OPTIONS, **self._nlp_options}
@@ -271,10 +267,13 @@ class MPCCSolver:
     ) -> MPCCResult:
         """Walk the homotopy; with `multistart` > 0 also try that many seeded random starts.
 
-        Multistart: start k (k = 1..multistart) is w0 + s * N(0, 1) per entry with
-        s = max(1, |w0_j|), projected onto the bounds (uniform in [lbw, ubw] where both bounds
-        are finite and the box is narrower than 2 s). The best result wins: solved before
-        unsolved, then the lower objective. `time_limit` (seconds) stops further homotopy steps
+        Multistart (IPOPT): start 1 is w0 again with the other warm profile ("warm_all" when the
+        solver's profile is "warm", else "warm"), start 2 is w0 with the "default" profile (for
+        other backends these two are random starts too); every further start is
+        w0 + s * N(0, 1) per entry with s = max(1, |w0_j|), projected onto the bounds (uniform in
+        [lbw, ubw] where both bounds are finite and the box is narrower than 2 s), walked with
+        the solver's profile. The best result wins: solved before unsolved, then the lower
+        objective. `time_limit` (seconds) stops further homotopy steps
         and further starts once exceeded (the polish of the current start still runs).
         """
         t_start = time.perf_counter()
@@ -284,17 +283,24 @@ class MPCCSolver:
             rng = np.random.default_rng(seed)
             m = self.mpcc
             base = m.w0 if w0 is None else np.asarray(w0, dtype=float).ravel()
-            for _ in range(int(multistart)):
+            alternates = []
+            if self.ipopt_profile != "default":
+                other = "warm_all" if self.ipopt_profile == "warm" else "warm"
+                alternates = [other, "default"]
+            for k in range(int(multistart)):
                 if deadline is not None and time.perf_counter() > deadline:
                     break
-                start = _random_start(base, m.lbw, m.ubw, rng)
-                cand = self._solve_once(p, start, None, None, None, deadline)
+                if k < len(alternates):
+                    start, profile = base, alternates[k]
+                else:
+                    start, profile = _random_start(base, m.lbw, m.ubw, rng), None
+                cand = self._solve_once(p, start, None, None, None, deadline, profile)
                 if _better(cand, best):
                     best = cand
             best.wall_time_s = time.perf_counter() - t_start
         return best
 
-    def _solve_once(self, p, w0, warm, lam_x0, lam_g0, deadline=None) -> MPCCResult:
+    def _solve_once(self, p, w0, warm, lam_x0, lam_g0, deadline=None, profile=None) -> MPCCResult:
         t_start = time.perf_counter()
         m, nlp = self.mpcc, self.relaxed
         p_val = m.p0 if p is None else np.asarray(p, dtype=float).ravel()
@@ -332,7 +338,9 @@ class MPCCSolver:
             if lam_g is not None:
                 args["lam_g0"] = lam_g
             # a warm start from a previous result already has multipliers: use the warm solver
-            solver = self._step_solver(k + (1 if warm_started and lam_g is not None else 0))
+            solver = self._step_solver(
+                k + (1 if warm_started and lam_g is not None else 0), profile
+            )
             sol = solver(**args)
             stats = solver.stats()
             it = int(stats.get("iter_count", 0))
