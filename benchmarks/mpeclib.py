@@ -463,6 +463,8 @@ def main(argv: list[str] | None = None) -> int:
                 }
             )
     hard = None if not args.time_limit else 1.5 * args.time_limit + 30.0
+    import bilevel.solve  # noqa: F401  (loaded once here: every forked run sees the same code)
+
     t0 = time.perf_counter()
     rows = run_all(tasks, args.jobs, hard)
     rows.sort(key=lambda r: (r["problem"], r["strategy"]))
