@@ -422,8 +422,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", type=Path, default=None, help="write the table to this file")
     ap.add_argument("--notes", type=Path, default=None, help="markdown appended to --markdown")
     ap.add_argument("--output", type=Path, default=None, help="also write the JSON here")
+    ap.add_argument(
+        "--from-json",
+        type=Path,
+        default=None,
+        help="do not run: re-render --markdown (and the summary) from a saved --output file",
+    )
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
+    if args.from_json is not None:
+        result = json.loads(args.from_json.read_text())
+        labels = [s["label"] for s in result["config"]["strategies"]]
+        result["summary"] = summarise(result["rows"], labels)
+        if args.notes is not None:
+            result["notes"] = args.notes.read_text()
+        if args.markdown is not None:
+            write_markdown(args.markdown, result)
+        print(json.dumps(result))
+        return 0
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
         stream=sys.stderr,
