@@ -1,8 +1,8 @@
 """A handful of small MPECLib problems solved to their reference by the default strategy.
 
-The references are the trusted ones of `reference.csv` (LIT/MODEL/ENUM/CERT) and the solved criterion
-is the benchmark's (`benchmarks/mpeclib.py`): natural complementarity residual and constraint
-violation <= 1e-6, f <= f_ref + 1e-4 max(1, |f_ref|). Skipped when ../shared is not there.
+The references are the trusted ones of `reference.csv` (LIT/MODEL/ENUM/CERT) and the solved
+criterion is the benchmark's (`benchmarks/mpeclib.py`): natural complementarity residual and
+constraint violation <= 1e-6, f <= f_ref + 1e-4 max(1, |f_ref|). Skipped without ../shared.
 """
 
 from __future__ import annotations
