@@ -136,20 +136,23 @@ class Scenario:
                     )
 
     def check_robot(self, robot_radius: float) -> None:
-        """Raise ScenarioError if the robot start/goal is off the map, in a wall or on a human."""
+        """Raise ScenarioError if the robot start or goal is off the map or closer than
+        `robot_radius` to a wall segment, or if the start overlaps a human's start."""
         err = ScenarioError
         for label, point in (("start", self.robot_start), ("goal", self.robot_goal)):
             if not self._inside(point):
                 raise err(f"robot {label} {point.tolist()} is outside the map bounds {self.bounds}")
         if self.obstacles.shape[0]:
-            dist = point_segment_distance(self.robot_start, self.obstacles)[0]
-            k = int(np.argmin(dist))
-            if dist[k] < robot_radius:
-                raise err(
-                    f"robot start {self.robot_start.tolist()} is inside wall {k} "
-                    f"{self.obstacles[k].tolist()} (distance {dist[k]:.3f} m < radius "
-                    f"{robot_radius} m)"
-                )
+            for label, point in (("start", self.robot_start), ("goal", self.robot_goal)):
+                dist = point_segment_distance(point, self.obstacles)[0]
+                k = int(np.argmin(dist))
+                if dist[k] < robot_radius:
+                    raise err(
+                        f"robot {label} {point.tolist()} is inside wall {k} "
+                        f"{self.obstacles[k].tolist()} (distance {dist[k]:.3f} m < radius "
+                        f"{robot_radius} m)"
+                        + (": the robot could never reach it" if label == "goal" else "")
+                    )
         for i in range(self.n_humans):
             d = float(np.linalg.norm(self.robot_start - self.human_starts[i]))
             if d < robot_radius + self.human_radii[i]:

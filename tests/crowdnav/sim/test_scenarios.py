@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from crowdnav.sim import Scenario, ScenarioError, ScenarioSet
+from crowdnav.sim import CrowdNavEnv, Scenario, ScenarioError, ScenarioSet, SimConfig, World
 from crowdnav.sim.errors import ConfigError
 from crowdnav.sim.geometry import point_segment_distance
 from crowdnav.sim.scenarios import (
@@ -129,6 +129,31 @@ def test_start_inside_a_wall_raises():
         dataclasses.replace(base, human_starts=starts)
     with pytest.raises(ScenarioError, match="robot start .* inside wall"):
         dataclasses.replace(base, robot_start=[0.7, 0.1]).check_robot(0.25)
+
+
+@pytest.mark.parametrize(
+    "goal,wall,distance",
+    [
+        ((0.95, 1.5), 1, "0.050"),  # inside the corridor wall x = 1
+        ((0.4, 0.0), 3, "0.100"),  # in the doorway, 0.1 m from the end of door segment 3
+        ((-0.7, 0.2), 2, "0.200"),  # beside door segment 2, closer than the robot radius
+    ],
+)
+def test_robot_goal_inside_or_too_close_to_a_wall_raises(goal, wall, distance):
+    bad = dataclasses.replace(_doorway(), robot_goal=goal)
+    match = rf"robot goal \[{goal[0]}, {goal[1]}\] is inside wall {wall} .*distance {distance} m"
+    with pytest.raises(ScenarioError, match=match):
+        bad.check_robot(0.25)
+    with pytest.raises(ScenarioError, match=match):
+        World(bad, SimConfig())
+    env = CrowdNavEnv(scenario_set=ScenarioSet("bad-goal", (bad,)))
+    with pytest.raises(ScenarioError, match=match):
+        env.reset(options={"scenario": 0})
+
+
+def test_robot_goal_at_exactly_the_robot_radius_from_a_wall_is_accepted():
+    dataclasses.replace(_doorway(), robot_goal=(0.75, 1.5)).check_robot(0.25)
+    dataclasses.replace(_doorway(), robot_goal=(0.0, 0.0)).check_robot(0.25)  # doorway centre
 
 
 def test_overlapping_agents_raise():
