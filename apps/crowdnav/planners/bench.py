@@ -1,0 +1,106 @@
+"""Closed-loop timing of a planner in doorway scenarios, with the Opti/IPOPT baseline solved
+on the same recorded instances (``crowdnav bench-planner``)."""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+def run_episode(planner, env, scenario: int, max_steps: int | None = None, record=None):
+    """Run one episode; returns (PlanResult list, env info of the last step, terminated)."""
+    planner.reset()
+    obs, info = env.reset(options={"scenario": int(scenario)})
+    results = []
+    terminated = truncated = False
+    steps = 0
+    while not (terminated or truncated):
+        action = planner(obs, info)
+        res = planner.last
+        results.append(res)
+        if record is not None:
+            env.unwrapped.annotate(plan=res.plan, predictions=res.predictions)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        if max_steps is not None and steps >= max_steps:
+            break
+    return results, info, terminated
+
+
+def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int = 4,
+                  episodes: int = 3, *, max_steps: int | None = 60, baseline_solves: int = 20,
+                  first_scenario: int = 0, **config) -> dict:
+    """The JSON of ``crowdnav bench-planner`` (see the issue): times of whole planner calls."""
+    import gymnasium as gym
+
+    import crowdnav.sim  # noqa: F401
+    from crowdnav.sim.metrics import episode_metrics
+
+    from .sicnav import SICNavPlanner
+    from .solver import OptiBaseline
+
+    planner = SICNavPlanner(planner_name, horizon=horizon, **config)
+    env = gym.make("crowdnav/Doorway-v0", humans=humans, split="test")
+    # build (and compile) outside the timing, as the cache does in a long-running process
+    obs, info = env.reset(options={"scenario": first_scenario})
+    planner(obs, info)
+    times, results, metrics = [], [], []
+    for e in range(episodes):
+        res, _, _ = run_episode(planner, env, first_scenario + e, max_steps)
+        results += res
+        times += [r.total_time_s for r in res]
+        metrics.append(episode_metrics(env.unwrapped.episode_record()))
+    t = np.array(times) * 1e3
+    out = {
+        "planner": planner_name, "humans": humans, "horizon": horizon, "solves": len(results),
+        "median_ms": float(np.median(t)), "p95_ms": float(np.percentile(t, 95)),
+        "max_ms": float(np.max(t)),
+        "converged_fraction": float(np.mean([r.converged for r in results])),
+        "fallback_fraction": float(np.mean([r.branch != "solver" for r in results])),
+        "certified_fraction": float(np.mean([bool(r.certified) for r in results
+                                             if r.branch == "solver"] or [0.0])),
+        "baseline_median_ms": None,
+    }
+    out["branches"] = {b: int(sum(r.branch == b for r in results))
+                       for b in ("solver", "warm_start", "shifted", "brake")}
+    out["solve_median_ms"] = float(np.median([r.solve_time_s for r in results]) * 1e3)
+    out["median_iterations"] = float(np.median([r.iterations for r in results]))
+    out["episodes"] = episodes
+    out["success_rate"] = float(np.mean([m.success for m in metrics]))
+    out["collision_steps"] = int(sum(m.collision_steps for m in metrics))
+    out["steps"] = int(sum(m.total_steps for m in metrics))
+    out["config"] = {"strategy": planner.config.strategy, "backend": planner.config.backend,
+                     "compile": planner.config.compile, "sigma": list(planner.config.sigma)}
+    if baseline_solves and results:
+        inst = [r.info["instance"] for r in results if "instance" in r.info]
+        rng = np.random.default_rng(0)
+        pick = rng.choice(len(inst), size=min(baseline_solves, len(inst)), replace=False)
+        baselines: dict[int, OptiBaseline] = {}
+        bt, agree, both = [], 0, 0
+        for i in sorted(pick):
+            b, p, w0 = inst[i]
+            if id(b) not in baselines:
+                baselines[id(b)] = OptiBaseline(b.nlp, planner.config.sigma[-1])
+            bl_solver = baselines[id(b)]
+            w_b, ok_b, dt_b = bl_solver.solve(p, w0)
+            bt.append(dt_b * 1e3)
+            fast = b.nlp.solve(p, w0, planner.config.sigma)
+            if ok_b and fast.success:
+                both += 1
+                agree += int(np.max(np.abs(w_b[:2] - fast.w[:2])) <= 1e-3)
+        out["baseline_median_ms"] = float(np.median(bt))
+        out["baseline_p95_ms"] = float(np.percentile(bt, 95))
+        out["baseline_solves"] = len(bt)
+        out["first_control_agreement"] = None if not both else agree / both
+        out["speedup_median"] = out["baseline_median_ms"] / out["median_ms"]
+    return out
+
+
+def timed(fn, *args, **kwargs):
+    t0 = time.perf_counter()
+    r = fn(*args, **kwargs)
+    return r, time.perf_counter() - t0

@@ -1,0 +1,135 @@
+"""Planner options: one validated dataclass shared by SICNav-p, SICNav-np and MPC-CVMM."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+PREDICTIONS = ("orca", "cvmm")
+BACKENDS = ("ipopt", "sqpmethod", "fatrop")
+STRATEGIES = ("scholtes", "direct", "penalty", "fischer_burmeister")
+FORCE = (None, "failure", "timeout")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Everything that parameterises the MPC (SI units, horizon in steps).
+
+    Cost ``sum_t e_t^T Q e_t + u_t^T R u_t + beta e_T^T Q e_T`` on the robot position error to
+    the carrot point; soft collision constraints with penalty ``linear * s + quadratic * s^2``.
+    """
+
+    dt: float = 0.25
+    horizon: int = 4
+    q_position: float = 1.0
+    """Q = diag(q, q, 0, 0) on (x, y, theta, v_prev)."""
+    beta: float = 100.0
+    r_v: float = 0.0
+    r_w: float = 0.1
+    carrot_speed: float = 0.9
+    """The carrot point is at most carrot_speed * horizon * dt ahead of the robot."""
+    human_margin: float = 0.03
+    """d_j = r_robot + r_human + human_margin."""
+    obstacle_margin: float = 0.05
+    """Robot-segment clearance r_robot + obstacle_margin."""
+    penalty_linear: float = 10.0
+    penalty_quadratic: float = 1.0e4
+    predictions: str = "orca"
+    """"orca": relaxed-ORCA lower levels (SICNav); "cvmm": constant velocity (MPC-CVMM)."""
+    privileged: bool = True
+    """SICNav-p: true human goals and speeds (passed in); False: SICNav-np estimates."""
+    goal_lookahead: float = 3.0
+    """SICNav-np goal estimate p + goal_lookahead * v (s)."""
+    assumed_speed: float = 1.5
+    """SICNav-np preferred and maximum speed (m/s); also the max speed SICNav-p uses when the
+    true speed is unknown."""
+    interactive_neighbours: int | None = None
+    """Model only the K nearest humans with ORCA lower levels, the rest with CVMM."""
+    # --- human ORCA model (the simulator's ORCA humans) ---
+    orca_time_horizon: float = 2.0
+    orca_time_horizon_obst: float = 0.5
+    orca_radius_padding: float = 0.01
+    slack_penalty: float = 100.0
+    """Relaxed-ORCA slack penalty M of the lower levels (and of the certificate's numeric
+    solve). Smaller than the ORCA module's 1e6 default: agent-row multipliers are 2 M xi, and
+    with 1e6 they reach 1e5 in contact states, which wrecks the MPCC's conditioning."""
+    robot_orca_time_horizon: float = 1.0
+    """Time horizon of the robot's own ORCA policy in the warm start."""
+    # --- solver ---
+    strategy: str = "penalty"
+    backend: str = "ipopt"
+    sigma: tuple[float, ...] = (1e-3,)
+    """Relaxation values tried in order (a warm-started homotopy that starts small); for
+    "penalty" sigma = 1 / penalty weight on sum G_i H_i."""
+    comp_tol: float = 1e-3
+    """Largest natural complementarity residual of an accepted plan (the certificate then
+    checks the predictions themselves)."""
+    tol: float = 1e-6
+    max_iter: int = 200
+    time_budget: float | None = None
+    """Seconds per planner call (None: no budget); a late solve falls back to the warm start."""
+    compile: bool = False
+    """Generate C code for the NLP and compile it with gcc (cached on disk by structure hash)."""
+    cache_dir: str | None = None
+    certify: bool = True
+    """Check every accepted plan against the numeric relaxed ORCA (cheap: T batched solves)."""
+    certify_tol: float = 1e-3
+    force: str | None = None
+    """Test hook: "failure" makes every solve fail, "timeout" makes every solve late."""
+    nlp_options: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        def bad(name: str) -> ValueError:
+            return ValueError(f"PlannerConfig.{name} is invalid: {getattr(self, name)!r}")
+
+        for name in ("dt", "q_position", "beta", "carrot_speed", "tol", "certify_tol", "comp_tol",
+                     "orca_time_horizon", "orca_time_horizon_obst", "robot_orca_time_horizon",
+                     "assumed_speed", "goal_lookahead", "slack_penalty"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+                raise bad(name)
+        for name in ("r_v", "r_w", "human_margin", "obstacle_margin", "penalty_linear",
+                     "penalty_quadratic", "orca_radius_padding"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                raise bad(name)
+        if not isinstance(self.horizon, int) or self.horizon < 1:
+            raise bad("horizon")
+        if not isinstance(self.max_iter, int) or self.max_iter < 1:
+            raise bad("max_iter")
+        if self.predictions not in PREDICTIONS:
+            raise bad("predictions")
+        if self.backend not in BACKENDS:
+            raise bad("backend")
+        if self.strategy not in STRATEGIES:
+            raise bad("strategy")
+        if self.force not in FORCE:
+            raise bad("force")
+        if not self.sigma or any((not math.isfinite(s)) or s < 0 for s in self.sigma):
+            raise bad("sigma")
+        if self.time_budget is not None and not self.time_budget > 0:
+            raise bad("time_budget")
+        k = self.interactive_neighbours
+        if k is not None and (not isinstance(k, int) or k < 0):
+            raise bad("interactive_neighbours")
+
+    def with_(self, **changes) -> PlannerConfig:
+        return replace(self, **changes)
+
+
+def sicnav_p(**changes) -> PlannerConfig:
+    """SICNav-p: ORCA predictions with the true human goals and preferred speeds."""
+    return PlannerConfig(predictions="orca", privileged=True, **changes)
+
+
+def sicnav_np(**changes) -> PlannerConfig:
+    """SICNav-np: ORCA predictions with goals p + 3 s * v and speed 1.5 m/s."""
+    return PlannerConfig(predictions="orca", privileged=False, **changes)
+
+
+def mpc_cvmm(**changes) -> PlannerConfig:
+    """MPC-CVMM: the same MPC with constant-velocity predictions."""
+    return PlannerConfig(predictions="cvmm", **changes)
+
+
+PRESETS = {"sicnav-p": sicnav_p, "sicnav-np": sicnav_np, "mpc-cvmm": mpc_cvmm}

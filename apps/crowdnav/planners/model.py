@@ -1,0 +1,282 @@
+"""The SICNav MPC as a `bilevel.BilevelProblem` (built once per structure).
+
+Upper level (paper section IV): unicycle robot with inputs u_t = (v_t, w_t), single-shooting
+rollout with the simulator's discretisation (``crowdnav.robot``), stage cost on the position
+error to a carrot point, terminal weight beta, input and rate bounds, soft robot-human and
+robot-segment clearance constraints (slack s >= 0, penalty ``a s + b s^2``).
+
+Lower levels: for every ORCA-modelled human j and step t = 0..T-1, one instance of the
+registered relaxed-ORCA model ``"orca"`` whose parameters are the predicted joint state at t:
+the human's position and velocity, its preferred velocity towards its target (a function of
+the predicted position), the other humans, the robot (position and Cartesian velocity
+``v_{t-1} (cos theta_t, sin theta_t)``) and the segments. Human positions advance with the
+lower-level velocities, ``p_{t+1} = p_t + dt v_t``. CVMM humans move at constant velocity.
+The KKT system is derived by the library; nothing here writes it.
+
+Parameter vector (see :class:`ParameterLayout`)::
+
+    [x, y, theta, v_prev, vr_x, vr_y, goal (2),
+     per ORCA human: p (2), v (2), target (2), speed (1),
+     per CVMM human: p (2), v (2),
+     per segment: a (2), b (2)]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+import bilevel as bl
+import crowdnav.orca  # noqa: F401  (registers the "orca" lower-level model)
+from crowdnav.robot import UnicycleLimits
+
+from .config import PlannerConfig
+
+PREF_EPS = 1e-9
+"""Regulariser of the norm in the preferred velocity (same value numerically and symbolically)."""
+
+
+def preferred_velocity(p, target, speed, dt, xp=np):
+    """``d * speed / max(|d|, speed * dt)`` with ``d = target - p``: towards the target at
+    ``speed``, at most the velocity that lands on it in one step. Works on numpy (rows) or
+    CasADi expressions (``xp=ca``)."""
+    if xp is np:
+        d = np.asarray(target, float) - np.asarray(p, float)
+        norm = np.sqrt(np.sum(d * d, axis=-1, keepdims=True) + PREF_EPS**2)
+        s = np.asarray(speed, float)[..., None]
+        return d * s / np.maximum(norm, s * dt)
+    d = target - p
+    norm = ca.sqrt(ca.sumsqr(d) + PREF_EPS**2)
+    return d * speed / ca.fmax(norm, speed * dt)
+
+
+@dataclass(frozen=True)
+class StructureKey:
+    """What fixes the symbolic problem: horizon, human split, segment count, radii, ORCA
+    maximum speeds (baked into the registered model) and the cost/limit constants."""
+
+    horizon: int
+    n_orca: int
+    n_cv: int
+    n_segments: int
+    robot_radius: float
+    human_radii: tuple[float, ...]
+    max_speeds: tuple[float, ...]
+    config: tuple
+    limits: tuple
+
+    def digest(self) -> str:
+        blob = json.dumps(asdict(self), sort_keys=True, default=str).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def config_constants(cfg: PlannerConfig) -> tuple:
+    """The config fields that enter the symbolic problem."""
+    return (cfg.dt, cfg.q_position, cfg.beta, cfg.r_v, cfg.r_w, cfg.human_margin,
+            cfg.obstacle_margin, cfg.penalty_linear, cfg.penalty_quadratic,
+            cfg.orca_time_horizon, cfg.orca_time_horizon_obst, cfg.orca_radius_padding,
+            cfg.slack_penalty)
+
+
+@dataclass(frozen=True)
+class ParameterLayout:
+    n_orca: int
+    n_cv: int
+    n_segments: int
+
+    @property
+    def size(self) -> int:
+        return 8 + 7 * self.n_orca + 4 * self.n_cv + 4 * self.n_segments
+
+    def pack(self, robot_state, robot_velocity, goal, orca_p, orca_v, orca_target, orca_speed,
+             cv_p, cv_v, segments) -> np.ndarray:
+        parts = [np.ravel(robot_state), np.ravel(robot_velocity), np.ravel(goal)]
+        for j in range(self.n_orca):
+            parts += [orca_p[j], orca_v[j], orca_target[j], [orca_speed[j]]]
+        for j in range(self.n_cv):
+            parts += [cv_p[j], cv_v[j]]
+        parts += [np.ravel(segments)]
+        out = np.concatenate([np.asarray(x, float).ravel() for x in parts])
+        assert out.size == self.size
+        return out
+
+
+@lru_cache(maxsize=64)
+def _orca_model(n_neighbours, n_segments, radius, neighbour_radii, max_speed, tau, tau_obst, dt,
+                slack_penalty):
+    return bl.registry.create(
+        "orca", n_neighbours=n_neighbours, n_segments=n_segments, time_horizon=tau,
+        time_horizon_obst=tau_obst, dt=dt, radius=radius, neighbour_radii=list(neighbour_radii),
+        max_speed=max_speed, slack_penalty=slack_penalty,
+    )
+
+
+class MPCModel:
+    """The declared bilevel problem of one structure plus index maps and helper functions.
+
+    Attributes: ``problem`` (BilevelProblem), ``handles[j][t]`` (lower-level handles),
+    ``layout`` (ParameterLayout), functions ``outputs(w, p) -> (controls (T,2), robot states
+    (T+1,3), human positions (N,T+1,2))``.
+    """
+
+    def __init__(self, key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits):
+        self.key, self.cfg, self.limits = key, cfg, limits
+        T, No, Nc, S = key.horizon, key.n_orca, key.n_cv, key.n_segments
+        N = No + Nc
+        dt = cfg.dt
+        self.layout = ParameterLayout(No, Nc, S)
+        prob = bl.BilevelProblem(name=f"sicnav_{key.digest()}")
+        self.problem = prob
+        P = prob.parameter("P", self.layout.size)
+        x0, vr0, goal = P[0:4], P[4:6], P[6:8]
+        off = 8
+        h_p, h_v, h_tgt, h_spd = [], [], [], []
+        for _ in range(No):
+            h_p.append(P[off:off + 2])
+            h_v.append(P[off + 2:off + 4])
+            h_tgt.append(P[off + 4:off + 6])
+            h_spd.append(P[off + 6])
+            off += 7
+        c_p, c_v = [], []
+        for _ in range(Nc):
+            c_p.append(P[off:off + 2])
+            c_v.append(P[off + 2:off + 4])
+            off += 4
+        segs = [P[off + 4 * i: off + 4 * i + 4] for i in range(S)]
+        lim = limits
+        u = prob.variable("u", 2 * T, lb=[lim.v_min, -lim.w_max] * T,
+                          ub=[lim.v_max, lim.w_max] * T)
+        self.u = u
+        n_hs = N * T
+        s_h = prob.variable("s_h", n_hs, lb=0.0) if n_hs else None
+        s_o = prob.variable("s_o", S * T, lb=0.0) if S else None
+        # robot rollout
+        xs, ys, ths = [x0[0]], [x0[1]], [x0[2]]
+        vr = [vr0]
+        for t in range(T):
+            v, w = u[2 * t], u[2 * t + 1]
+            th = ths[-1] + dt * w
+            xs.append(xs[-1] + dt * v * ca.cos(th))
+            ys.append(ys[-1] + dt * v * ca.sin(th))
+            ths.append(th)
+            vr.append(ca.vertcat(v * ca.cos(th), v * ca.sin(th)))
+        pr = [ca.vertcat(xs[t], ys[t]) for t in range(T + 1)]
+        # rate bounds on v
+        v_seq = ca.vertcat(x0[3], u[0::2])
+        prob.subject_to(v_seq[1:] - v_seq[:-1], lb=-lim.deceleration * dt,
+                        ub=lim.acceleration * dt, name="rate")
+        # humans
+        pad = cfg.orca_radius_padding
+        hr = np.asarray(key.human_radii, float)
+        pos = [[h_p[j]] for j in range(No)] + [[c_p[j] + t * dt * c_v[j] for t in range(T + 1)]
+                                              for j in range(Nc)]
+        vel = [[h_v[j]] for j in range(No)] + [[c_v[j]] * (T + 1) for j in range(Nc)]
+        self.handles: list[list[bl.LowerLevelHandle]] = [[] for _ in range(No)]
+        seg_flat = ca.vertcat(*segs) if S else ca.SX(0, 1)
+        for t in range(T):
+            for j in range(No):
+                others = [i for i in range(N) if i != j]
+                nb_radii = tuple(float(hr[i] + pad) for i in others) + (key.robot_radius + pad,)
+                ll = _orca_model(N, S, float(hr[j] + pad), nb_radii, key.max_speeds[j],
+                                 cfg.orca_time_horizon, cfg.orca_time_horizon_obst, dt,
+                                 cfg.slack_penalty)
+                vpref = preferred_velocity(pos[j][t], h_tgt[j], h_spd[j], dt, xp=ca)
+                q = ca.vertcat(pos[j][t], vel[j][t], vpref,
+                               *[pos[i][t] for i in others], pr[t],
+                               *[vel[i][t] for i in others], vr[t], seg_flat)
+                h = prob.add_lower_level(ll, parameters=q, name=f"h{j}_t{t}")
+                self.handles[j].append(h)
+            for j in range(No):
+                h = self.handles[j][t]
+                pos[j].append(pos[j][t] + dt * h.y[0:2])
+                vel[j].append(h.y[0:2])
+        # costs and soft constraints
+        qp = cfg.q_position
+        cost = 0
+        for t in range(T):
+            e = pr[t] - goal
+            cost += qp * ca.sumsqr(e) + cfg.r_v * u[2 * t] ** 2 + cfg.r_w * u[2 * t + 1] ** 2
+        cost += cfg.beta * qp * ca.sumsqr(pr[T] - goal)
+        a, b = cfg.penalty_linear, cfg.penalty_quadratic
+        k = 0
+        for t in range(1, T + 1):
+            for j in range(N):
+                d = key.robot_radius + hr[j] + cfg.human_margin
+                s = s_h[k]
+                prob.subject_to(ca.sumsqr(pr[t] - pos[j][t]) + s, lb=d * d, ub=np.inf,
+                                name=f"human{j}_t{t}")
+                cost += a * s + b * s * s
+                k += 1
+        clear = key.robot_radius + cfg.obstacle_margin
+        k = 0
+        for t in range(1, T + 1):
+            for i in range(S):
+                A, B = segs[i][0:2], segs[i][2:4]
+                e = B - A
+                lam = ca.fmin(ca.fmax(ca.dot(pr[t] - A, e) / ca.fmax(ca.sumsqr(e), 1e-12), 0), 1)
+                s = s_o[k]
+                prob.subject_to(ca.sumsqr(pr[t] - (A + lam * e)) + s, lb=clear * clear,
+                                ub=np.inf, name=f"segment{i}_t{t}")
+                cost += a * s + b * s * s
+                k += 1
+        prob.minimize(cost)
+        self.objective = cost
+        # index maps into w = [u; s_h; s_o; (y, lam, nu) per handle]
+        self.n_u = 2 * T
+        self.n_sh = n_hs
+        self.n_so = S * T
+        self.n_x = self.n_u + self.n_sh + self.n_so
+        w = prob.decision_vector()
+        self.n_w = int(w.numel())
+        human_pos = ca.horzcat(*[ca.horzcat(*pos[j]) for j in range(N)]) if N else ca.SX(2, 0)
+        self.outputs = ca.Function(
+            "outputs", [w, P],
+            [ca.reshape(u, 2, T),
+             ca.vertcat(ca.horzcat(*xs), ca.horzcat(*ys), ca.horzcat(*ths)), human_pos],
+        )
+        # per-handle offsets
+        self.handle_offsets: list[list[int]] = []
+        off = self.n_x
+        offsets = {}
+        for h in prob.lower_levels:
+            offsets[h.name] = off
+            off += h.lower_level.n_y + h.lower_level.n_g + h.lower_level.n_h
+        self.handle_offsets = [[offsets[h.name] for h in row] for row in self.handles]
+        # the rows (n, rho) of each lower level from its parameters (warm start, certificate)
+        self._rows_fun: dict[int, ca.Function] = {}
+        self._ll_params = ca.Function(
+            "ll_params", [w, P],
+            [ca.horzcat(*[h.parameters for h in prob.lower_levels])] if prob.lower_levels
+            else [ca.SX(0, 0)],
+        )
+
+    def lower_level_parameters(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """(n_p, n_lower_levels) parameters of every instance at (w, p), handle order."""
+        return np.array(self._ll_params(w, p))
+
+    def unpack(self, w: np.ndarray, p: np.ndarray):
+        """controls (T, 2), robot states (T+1, 3), human positions (N, T+1, 2)."""
+        U, X, H = self.outputs(w, p)
+        T = self.key.horizon
+        N = self.key.n_orca + self.key.n_cv
+        U = np.array(U).T
+        X = np.array(X).T
+        H = np.array(H).reshape(2, N, T + 1).transpose(1, 2, 0) if N else np.zeros((0, T + 1, 2))
+        return U, X, H
+
+
+def rows_function(ll: bl.ConvexLowerLevel, n_linear: int) -> ca.Function:
+    """(q) -> (normals (n_linear, 2), rho (n_linear,)) of a relaxed-ORCA model's linear rows
+    ``rho - n^T v (- xi) <= 0`` (the first n_linear inequalities)."""
+    g = ll.g[:n_linear]
+    J = ca.jacobian(g, ll.y)
+    zero = ca.DM.zeros(ll.n_y)
+    normals = -ca.substitute(J[:, 0:2], ll.y, zero)
+    rho = ca.substitute(g, ll.y, zero)
+    agent = -ca.substitute(J[:, 2], ll.y, zero)
+    return ca.Function("rows", [ll.p], [normals, rho, agent])

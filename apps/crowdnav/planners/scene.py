@@ -1,0 +1,73 @@
+"""From an observation to the MPC's numbers: doorway, (sub)goal, carrot, human targets."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+DOOR_WAYPOINT_RADIUS = 0.5
+"""A human farther than this from the door centre, on the other side from its goal, is
+predicted to head for the door centre (the simulator's rule)."""
+
+
+def find_doorway(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(centre (2,), unit normal (2,)) of the gap between two collinear segments, or None.
+
+    The gap must be between 0.3 m and 3 m wide; the first such pair wins.
+    """
+    segs = np.asarray(segments, float).reshape(-1, 2, 2)
+    for i in range(len(segs)):
+        for j in range(i + 1, len(segs)):
+            a, b = segs[i], segs[j]
+            d = a[1] - a[0]
+            n = np.linalg.norm(d)
+            if n < 1e-9:
+                continue
+            u = d / n
+            cross = lambda q, u=u, a=a: u[0] * (q[1] - a[0][1]) - u[1] * (q[0] - a[0][0])
+            if abs(cross(b[0])) > 1e-6 or abs(cross(b[1])) > 1e-6:
+                continue
+            ta = sorted(float(u @ (q - a[0])) for q in a)
+            tb = sorted(float(u @ (q - a[0])) for q in b)
+            lo, hi = (ta, tb) if ta[1] <= tb[0] else (tb, ta)
+            gap = hi[0] - lo[1]
+            if 0.3 <= gap <= 3.0:
+                centre = a[0] + u * 0.5 * (lo[1] + hi[0])
+                return centre, np.array([-u[1], u[0]])
+    return None
+
+
+def subgoal(position, goal, door) -> np.ndarray:
+    """The door centre when position and goal are on opposite sides of the doorway."""
+    position, goal = np.asarray(position, float), np.asarray(goal, float)
+    if door is None:
+        return goal
+    c, n = door
+    if float(n @ (position - c)) * float(n @ (goal - c)) < 0.0:
+        return c.copy()
+    return goal
+
+
+def carrot(position, target, reach: float) -> np.ndarray:
+    """The point on the segment towards target at most `reach` from position."""
+    position, target = np.asarray(position, float), np.asarray(target, float)
+    d = target - position
+    dist = float(np.hypot(*d))
+    if dist <= reach:
+        return target.copy()
+    return position + d * (reach / dist)
+
+
+def human_targets(positions, goals, door) -> np.ndarray:
+    """Per-human target: the door centre until within DOOR_WAYPOINT_RADIUS of it while on the
+    other side of the doorway from the goal, else the goal."""
+    out = np.array(goals, float).reshape(-1, 2).copy()
+    if door is None:
+        return out
+    c, n = door
+    for j, p in enumerate(np.asarray(positions, float).reshape(-1, 2)):
+        opposite = float(n @ (p - c)) * float(n @ (out[j] - c)) < 0.0
+        if opposite and math.hypot(*(p - c)) > DOOR_WAYPOINT_RADIUS:
+            out[j] = c
+    return out

@@ -1,0 +1,289 @@
+"""The SICNav planner (SICNav-p, SICNav-np) and MPC-CVMM: observation -> (v, w) + plan.
+
+Each call: build (or fetch from the cache) the structure for (horizon, human split, segment
+count, radii, ORCA speeds), pack the parameters, compute the feasible warm start (the altered
+ORCA rollout and, from the second call on, the previous plan shifted by one step), solve the
+relaxed MPCC from the better of the two, and walk the fallback cascade::
+
+    solver plan (converged, feasible, certified, not worse than the warm start, in budget)
+    -> ORCA warm-start plan -> shifted previous plan -> brake within the deceleration limit
+
+The returned command is always finite and inside the input and rate limits; `PlanResult.branch`
+says which branch produced it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from crowdnav.robot import UnicycleLimits
+from crowdnav.sim.observation import Observation
+
+from .config import PRESETS, PlannerConfig
+from .model import MPCModel, StructureKey, config_constants
+from .scene import carrot, find_doorway, human_targets, subgoal
+from .solver import MPCCNLP, SolveOutcome
+from .warm_start import Rollout, certify
+
+log = logging.getLogger(__name__)
+
+BRANCHES = ("solver", "warm_start", "shifted", "brake")
+
+
+@dataclass
+class PlanResult:
+    """One planner call: the command and what produced it.
+
+    plan: robot positions (T, 2) for t = 1..T; controls (T, 2); predictions: human positions
+    (N, T, 2) for t = 1..T in observation order; branch: one of BRANCHES.
+    """
+
+    command: np.ndarray
+    branch: str
+    plan: np.ndarray
+    controls: np.ndarray
+    predictions: np.ndarray
+    solve_time_s: float = 0.0
+    total_time_s: float = 0.0
+    converged: bool = False
+    certificate: float | None = None
+    certified: bool | None = None
+    status: str = ""
+    iterations: int = 0
+    objective: float = math.nan
+    warm_objective: float = math.nan
+    info: dict = field(default_factory=dict)
+
+
+class _Built:
+    """A structure's model, rollout helper and NLP (the cache entry)."""
+
+    def __init__(self, key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits):
+        t0 = time.perf_counter()
+        self.model = MPCModel(key, cfg, limits)
+        self.rollout = Rollout(self.model)
+        self.nlp = MPCCNLP(self.model, cfg)
+        self.build_time_s = time.perf_counter() - t0
+
+
+_CACHE: OrderedDict[tuple, _Built] = OrderedDict()
+CACHE_SIZE = 16
+
+
+def _built(key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits) -> _Built:
+    ck = (key, cfg.strategy, cfg.backend, cfg.compile, cfg.tol, cfg.max_iter,
+          repr(sorted(cfg.nlp_options.items())))
+    if ck in _CACHE:
+        _CACHE.move_to_end(ck)
+        return _CACHE[ck]
+    b = _Built(key, cfg, limits)
+    _CACHE[ck] = b
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    log.info("built structure %s in %.2f s", key.digest(), b.build_time_s)
+    return b
+
+
+def brake_command(v_prev: float, limits: UnicycleLimits, dt: float) -> np.ndarray:
+    """Slow down towards 0 as fast as the rate limits allow, no turning."""
+    lo, hi = limits.velocity_bounds(v_prev, dt)
+    return np.array([min(max(0.0, lo), hi), 0.0])
+
+
+class SICNavPlanner:
+    """A policy: ``planner(obs, info) -> (v, w)``; ``planner.plan(obs, ...) -> PlanResult``.
+
+    SICNav-p needs the human goals and preferred speeds (``info["human_goals"]``,
+    ``info["human_preferred_speeds"]`` from the simulator, or the ``human_goals`` /
+    ``human_speeds`` arguments of :meth:`plan`); SICNav-np and MPC-CVMM need neither.
+    """
+
+    def __init__(self, config: PlannerConfig | str | None = None,
+                 limits: UnicycleLimits | None = None, **changes):
+        if isinstance(config, str):
+            if config not in PRESETS:
+                raise ValueError(f"unknown planner {config!r}; known: {sorted(PRESETS)}")
+            config = PRESETS[config](**changes)
+        elif config is None:
+            config = PlannerConfig(**changes)
+        elif changes:
+            config = config.with_(**changes)
+        self.config = config
+        self.limits = limits or UnicycleLimits()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous plan (call between episodes)."""
+        self._prev_controls: np.ndarray | None = None
+        self._prev_key: StructureKey | None = None
+        self.last: PlanResult | None = None
+
+    def __call__(self, obs, info: dict | None = None) -> np.ndarray:
+        info = info or {}
+        res = self.plan(obs, info.get("human_goals"), info.get("human_preferred_speeds"))
+        return res.command
+
+    # --- scene -------------------------------------------------------------------------------
+    def _scene(self, o: Observation, goals, speeds):
+        cfg, lim = self.config, self.limits
+        N = o.n_humans
+        hp, hv = o.human_positions.reshape(N, 2), o.human_velocities.reshape(N, 2)
+        door = find_doorway(o.obstacles)
+        if cfg.predictions == "cvmm":
+            orca = []
+        elif cfg.interactive_neighbours is not None and cfg.interactive_neighbours < N:
+            d = np.linalg.norm(hp - o.robot_position[None], axis=1)
+            orca = sorted(np.argsort(d, kind="stable")[: cfg.interactive_neighbours].tolist())
+        else:
+            orca = list(range(N))
+        cv = [j for j in range(N) if j not in orca]
+        order = orca + cv
+        if cfg.privileged and goals is not None:
+            g = np.asarray(goals, float).reshape(N, 2)
+            targets = human_targets(hp, g, door)
+            spd = (np.full(N, cfg.assumed_speed) if speeds is None
+                   else np.asarray(speeds, float).reshape(N))
+        else:
+            targets = hp + cfg.goal_lookahead * hv
+            spd = np.full(N, cfg.assumed_speed)
+        reach = cfg.carrot_speed * cfg.horizon * cfg.dt
+        goal_pt = carrot(o.robot_position, subgoal(o.robot_position, o.robot_goal, door), reach)
+        key = StructureKey(
+            horizon=cfg.horizon, n_orca=len(orca), n_cv=len(cv),
+            n_segments=int(o.obstacles.reshape(-1, 2, 2).shape[0]),
+            robot_radius=float(o.robot_radius),
+            human_radii=tuple(round(float(r), 6) for r in o.human_radii[order]),
+            max_speeds=tuple(round(float(s), 6) for s in spd[orca]),
+            config=config_constants(cfg), limits=(lim.v_min, lim.v_max, lim.w_max,
+                                                  lim.acceleration, lim.deceleration),
+        )
+        v_prev = float(o.robot_command[0])
+        robot_state = np.array([*o.robot_position, o.robot_heading, v_prev])
+        segs = o.obstacles.reshape(-1, 2, 2)
+        scene = {"human_p": hp[order], "human_v": hv[order], "human_r": o.human_radii[order],
+                 "segments": segs, "targets": targets[orca], "speeds": spd[orca],
+                 "order": order, "goal": goal_pt}
+        return key, robot_state, scene
+
+    # --- planning ----------------------------------------------------------------------------
+    def plan(self, obs, human_goals=None, human_speeds=None) -> PlanResult:
+        t_start = time.perf_counter()
+        cfg, lim = self.config, self.limits
+        o = obs if isinstance(obs, Observation) else Observation.from_dict(obs)
+        v_prev = float(o.robot_command[0])
+        try:
+            key, robot_state, scene = self._scene(o, human_goals, human_speeds)
+            b = _built(key, cfg, lim)
+            res = self._plan_built(b, o, key, robot_state, scene, t_start)
+        except Exception as exc:  # the last resort: never leave the caller without a command
+            log.exception("planner failed; braking")
+            res = self._brake_result(o, f"error: {exc}")
+        res.command = self._safe(res.command, v_prev)
+        res.total_time_s = time.perf_counter() - t_start
+        self.last = res
+        return res
+
+    def _plan_built(self, b: _Built, o, key, robot_state, scene, t_start) -> PlanResult:
+        cfg = self.config
+        m, nlp = b.model, b.nlp
+        lay = m.layout
+        No = key.n_orca
+        p = lay.pack(robot_state, o.robot_velocity, scene["goal"], scene["human_p"][:No],
+                     scene["human_v"][:No], scene["targets"], scene["speeds"],
+                     scene["human_p"][No:], scene["human_v"][No:], scene["segments"])
+        deadline = None if cfg.time_budget is None else t_start + cfg.time_budget
+        # warm starts: the ORCA rollout, and the previous plan shifted by one step
+        w_orca = b.rollout.run(p, scene)
+        f_orca, viol_orca, comp_orca = nlp.evaluate(w_orca, p)
+        candidates = [("warm_start", w_orca, f_orca, viol_orca, comp_orca)]
+        if self._prev_controls is not None and self._prev_key == key:
+            shifted = np.vstack([self._prev_controls[1:], np.full((1, 2), np.nan)])
+            w_sh = b.rollout.run(p, scene, controls=shifted)
+            f_sh, viol_sh, comp_sh = nlp.evaluate(w_sh, p)
+            candidates.append(("shifted", w_sh, f_sh, viol_sh, comp_sh))
+        feasible = [c for c in candidates if c[3] <= 1e-5 and c[4] <= 1e-5]
+        start = min(feasible or candidates, key=lambda c: c[2])
+        # solve
+        t_solve = time.perf_counter()
+        if cfg.force == "failure":
+            out = SolveOutcome(start[1], False, "forced_failure", 0, math.inf, math.inf,
+                               math.inf, 0.0)
+        else:
+            out = nlp.solve(p, start[1], cfg.sigma, deadline)
+            if cfg.force == "timeout":
+                out.status, out.success = "forced_timeout", False
+        solve_time = time.perf_counter() - t_solve
+        late = deadline is not None and time.perf_counter() > deadline
+        cert_dev = None
+        accepted = out.success and not late and out.objective <= start[2] + 1e-6 * (
+            1.0 + abs(start[2]))
+        if accepted and cfg.certify:
+            cert_dev = certify(m, out.w, p, scene)
+            accepted = cert_dev <= cfg.certify_tol
+        if accepted:
+            branch, w_use = "solver", out.w
+        else:
+            branch, w_use = None, None
+            for c in sorted(feasible, key=lambda c: BRANCHES.index(c[0])):
+                branch, w_use = c[0], c[1]
+                break
+        if w_use is None:
+            res = self._brake_result(o, "no feasible plan")
+            res.status, res.iterations, res.solve_time_s = out.status, out.iterations, solve_time
+            self._prev_controls = None
+            return res
+        U, X, H = m.unpack(w_use, p)
+        preds = np.zeros((o.n_humans, key.horizon, 2))
+        preds[scene["order"]] = H[:, 1:]
+        self._prev_controls, self._prev_key = U.copy(), key
+        res = PlanResult(
+            command=U[0].copy(), branch=branch, plan=X[1:, :2].copy(), controls=U,
+            predictions=preds, solve_time_s=solve_time, converged=bool(out.success),
+            certificate=cert_dev, certified=None if cert_dev is None else bool(
+                cert_dev <= cfg.certify_tol), status=out.status, iterations=out.iterations,
+            objective=out.objective, warm_objective=start[2],
+            info={"start": start[0], "late": late, "structure": key.digest(),
+                  "build_time_s": b.build_time_s, "instance": (b, p, start[1])},
+        )
+        return res
+
+    def _brake_result(self, o: Observation, status: str) -> PlanResult:
+        cfg = self.config
+        v_prev = float(o.robot_command[0])
+        cmd = brake_command(v_prev, self.limits, cfg.dt)
+        T = cfg.horizon
+        controls = np.zeros((T, 2))
+        state = np.array([*o.robot_position, o.robot_heading])
+        plan = np.zeros((T, 2))
+        v = v_prev
+        for t in range(T):
+            controls[t] = brake_command(v, self.limits, cfg.dt)
+            v = controls[t, 0]
+            state = state + cfg.dt * np.array([v * math.cos(state[2]), v * math.sin(state[2]), 0])
+            plan[t] = state[:2]
+        preds = (o.human_positions.reshape(-1, 1, 2)
+                 + cfg.dt * np.arange(1, T + 1)[None, :, None]
+                 * o.human_velocities.reshape(-1, 1, 2))
+        self._prev_controls = None
+        return PlanResult(command=cmd, branch="brake", plan=plan, controls=controls,
+                          predictions=preds, status=status)
+
+    def _safe(self, cmd, v_prev: float) -> np.ndarray:
+        """Finite and inside the input and rate limits, whatever happened."""
+        lim = self.limits
+        cmd = np.asarray(cmd, float).ravel()
+        if cmd.size != 2 or not np.all(np.isfinite(cmd)):
+            cmd = brake_command(v_prev, lim, self.config.dt)
+        lo, hi = lim.velocity_bounds(v_prev, self.config.dt)
+        return np.array([min(max(cmd[0], lo), hi), min(max(cmd[1], -lim.w_max), lim.w_max)])
+
+
+def make_planner(name: str = "sicnav-p", **changes) -> SICNavPlanner:
+    """"sicnav-p", "sicnav-np" or "mpc-cvmm" with config changes."""
+    return SICNavPlanner(name, **changes)

@@ -1,0 +1,248 @@
+"""NLP solvers for the SICNav MPCC: the fast path and the Opti/IPOPT baseline.
+
+Fast path: the library reformulates (``problem.to_mpcc()``, ``MPCC.canonical()``, the chosen
+strategy's ``relax``), we build one ``nlpsol`` on the relaxed NLP (SX throughout), optionally
+with generated C code compiled by gcc and cached on disk under a hash of the problem structure,
+and solve it at a short list of relaxation values starting small (a warm-started homotopy from
+the feasible warm start), stopping at the first acceptable answer or at the time budget.
+
+Baseline: the same relaxed NLP written as a CasADi ``Opti`` problem (MX graph, no SX expansion,
+no code generation, IPOPT with its default barrier start), built once; the original SICNav
+implementation's approach.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+import bilevel as bl
+from bilevel.solve import build_nlp_solver
+
+from .config import PlannerConfig
+from .model import MPCModel
+
+log = logging.getLogger(__name__)
+
+FAST_IPOPT: dict[str, Any] = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-1,
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_bound_frac": 1e-6,
+    "ipopt.warm_start_slack_bound_push": 1e-6,
+    "ipopt.warm_start_slack_bound_frac": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+    "ipopt.linear_solver": "mumps",
+}
+
+
+def default_cache_dir() -> Path:
+    base = os.environ.get("CROWDNAV_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "crowdnav")
+    return Path(base) / "nlp"
+
+
+@dataclass
+class SolveOutcome:
+    w: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    objective: float
+    complementarity: float
+    violation: float
+    time_s: float
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+    x: np.ndarray | None = None
+
+
+def _ipopt_options(cfg: PlannerConfig) -> dict[str, Any]:
+    return {
+        "ipopt.tol": cfg.tol,
+        "ipopt.constr_viol_tol": cfg.tol,
+        "ipopt.compl_inf_tol": cfg.tol,
+        "ipopt.acceptable_tol": 1e2 * cfg.tol,
+        "ipopt.acceptable_iter": 5,
+        "ipopt.max_iter": cfg.max_iter,
+    }
+
+
+def backend_options(cfg: PlannerConfig) -> dict[str, Any]:
+    if cfg.backend == "ipopt":
+        opts = {**FAST_IPOPT, **_ipopt_options(cfg)}
+    elif cfg.backend == "sqpmethod":
+        opts = {"max_iter": cfg.max_iter, "tol_pr": cfg.tol, "tol_du": cfg.tol,
+                "min_step_size": 1e-12}
+    else:
+        opts = {"fatrop.tol": cfg.tol, "fatrop.max_iter": cfg.max_iter}
+    return {**opts, **cfg.nlp_options}
+
+
+class MPCCNLP:
+    """The relaxed NLP of one model and its solver (built once)."""
+
+    def __init__(self, model: MPCModel, cfg: PlannerConfig):
+        t0 = time.perf_counter()
+        self.model, self.cfg = model, cfg
+        self.mpcc = model.problem.to_mpcc()
+        self.cm = self.mpcc.canonical()
+        self.strategy = bl.make_strategy(cfg.strategy, {"polish": False})
+        self.nlp = self.strategy.relax(self.cm)
+        self.compiled = False
+        self.solver = self._build(backend_options(cfg))
+        self._fun = ca.Function("mpcc_eval", [self.mpcc.w, self.mpcc.p],
+                                [self.mpcc.f, self.mpcc.g, self.mpcc.G, self.mpcc.H])
+        self.build_time_s = time.perf_counter() - t0
+
+    def structure_hash(self, opts: dict) -> str:
+        h = hashlib.sha256()
+        h.update(self.model.key.digest().encode())
+        h.update(repr(sorted((k, repr(v)) for k, v in opts.items())).encode())
+        h.update(self.cfg.strategy.encode() + self.cfg.backend.encode())
+        h.update(ca.__version__.encode())
+        return h.hexdigest()[:20]
+
+    def _build(self, opts: dict) -> ca.Function:
+        if not self.cfg.compile:
+            return build_nlp_solver(self.nlp, self.cfg.backend, opts, name="sicnav")
+        cache = Path(self.cfg.cache_dir) if self.cfg.cache_dir else default_cache_dir()
+        cache.mkdir(parents=True, exist_ok=True)
+        tag = self.structure_hash(opts)
+        so = cache / f"sicnav_{tag}.so"
+        if not so.exists():
+            t0 = time.perf_counter()
+            plain = build_nlp_solver(self.nlp, self.cfg.backend, opts, name="sicnav")
+            c_file = cache / f"sicnav_{tag}_{os.getpid()}.c"
+            plain.generate_dependencies(c_file.name, {"with_header": False})
+            Path(c_file.name).replace(c_file)
+            tmp = cache / f"sicnav_{tag}_{os.getpid()}.so"
+            subprocess.run(["gcc", "-fPIC", "-shared", "-O0", str(c_file), "-o", str(tmp)],
+                           check=True, capture_output=True)
+            tmp.replace(so)  # atomic: concurrent processes never see a half-written library
+            c_file.unlink(missing_ok=True)
+            log.info("compiled %s in %.1f s", so, time.perf_counter() - t0)
+        self.compiled = True
+        return self._load_compiled(str(so), opts)
+
+    def _load_compiled(self, path: str, opts: dict) -> ca.Function:
+        user = dict(opts)
+        base = dict(bl.solve._DEFAULT_NLP_OPTIONS[self.cfg.backend])
+        if self.cfg.backend == "fatrop":
+            base["equality"] = [bool(lo == hi) for lo, hi in
+                                zip(self.nlp.lbg, self.nlp.ubg, strict=True)]
+        for k, v in user.items():
+            base[k] = {**base[k], **v} if isinstance(v, dict) and isinstance(base.get(k), dict) \
+                else v
+        return ca.nlpsol("sicnav", self.cfg.backend, path, base)
+
+    # --- evaluation -------------------------------------------------------------------------
+    def evaluate(self, w: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
+        """(objective, constraint violation, natural complementarity residual) of w."""
+        f, g, G, H = (np.array(v).ravel() for v in self._fun(w, p))
+        m = self.mpcc
+        viol = max(np.max(np.maximum(m.lbg - g, 0), initial=0.0),
+                   np.max(np.maximum(g - m.ubg, 0), initial=0.0),
+                   np.max(np.maximum(m.lbw - w, 0), initial=0.0),
+                   np.max(np.maximum(w - m.ubw, 0), initial=0.0))
+        comp = float(np.max(np.abs(np.minimum(G, H)), initial=0.0))
+        return float(f[0]), float(viol), comp
+
+    def solve(self, p: np.ndarray, w0: np.ndarray, sigmas, deadline: float | None = None,
+              lam_x0=None, lam_g0=None) -> SolveOutcome:
+        t0 = time.perf_counter()
+        nlp = self.nlp
+        z0 = np.clip(self.cm.lift_w(w0), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
+        x = nlp.x0(z0)
+        lam_x, lam_g = lam_x0, lam_g0
+        iters, status, best = 0, "not_solved", None
+        for k, sigma in enumerate(sigmas):
+            if k and deadline is not None and time.perf_counter() > deadline:
+                status = "time_budget"
+                break
+            args = {"x0": x, "p": np.append(p, sigma), "lbx": nlp.lbx, "ubx": nlp.ubx,
+                    "lbg": nlp.lbg, "ubg": nlp.ubg}
+            if lam_x is not None:
+                args["lam_x0"], args["lam_g0"] = lam_x, lam_g
+            sol = self.solver(**args)
+            st = self.solver.stats()
+            iters += int(st.get("iter_count", 0))
+            x_new = np.array(sol["x"]).ravel()
+            if not np.all(np.isfinite(x_new)):
+                status = "nan"
+                break
+            x = x_new
+            lam_x, lam_g = np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
+            w = self.cm.w_of_z(x[: nlp.n_z])
+            f, viol, comp = self.evaluate(w, p)
+            status = str(st.get("return_status", "")) or ("ok" if st.get("success") else "fail")
+            ok = viol <= 1e-5 and comp <= self.cfg.comp_tol and np.isfinite(f)
+            best = SolveOutcome(w, ok, status, iters, f, comp, viol, 0.0, lam_x, lam_g, x)
+            if ok:
+                break
+        if best is None:
+            best = SolveOutcome(np.array(w0, float), False, status, iters, np.inf, np.inf,
+                                np.inf, 0.0)
+        best.time_s = time.perf_counter() - t0
+        return best
+
+
+class OptiBaseline:
+    """The same relaxed NLP as a CasADi Opti problem (MX), IPOPT with default options except
+    the tolerances; built once, solved from the same warm start (primal only)."""
+
+    def __init__(self, fast: MPCCNLP, sigma: float):
+        t0 = time.perf_counter()
+        nlp = fast.nlp
+        self.fast = fast
+        opti = ca.Opti()
+        x = opti.variable(int(nlp.x.numel()))
+        p = opti.parameter(int(nlp.p.numel()))
+        # the SX graph re-expressed in MX by substitution, node by node (no SX expansion)
+        mx_f, mx_g = _sx_to_mx([nlp.f, nlp.g], [nlp.x, nlp.p], [x, p])
+        opti.minimize(mx_f)
+        opti.subject_to(opti.bounded(nlp.lbg, mx_g, nlp.ubg))
+        lbx, ubx = nlp.lbx, nlp.ubx
+        finite_lo, finite_hi = np.isfinite(lbx), np.isfinite(ubx)
+        if finite_lo.any():
+            idx = np.where(finite_lo)[0]
+            opti.subject_to(x[idx.tolist()] >= lbx[idx])
+        if finite_hi.any():
+            idx = np.where(finite_hi)[0]
+            opti.subject_to(x[idx.tolist()] <= ubx[idx])
+        opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                **_ipopt_options(fast.cfg)}
+        opti.solver("ipopt", opts)
+        self.opti, self.x, self.p, self.sigma = opti, x, p, float(sigma)
+        self.build_time_s = time.perf_counter() - t0
+
+    def solve(self, p: np.ndarray, w0: np.ndarray) -> tuple[np.ndarray, bool, float]:
+        t0 = time.perf_counter()
+        nlp = self.fast.nlp
+        z0 = np.clip(self.fast.cm.lift_w(w0), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
+        self.opti.set_initial(self.x, nlp.x0(z0))
+        self.opti.set_value(self.p, np.append(p, self.sigma))
+        try:
+            sol = self.opti.solve()
+            xv, ok = np.array(sol.value(self.x)).ravel(), True
+        except RuntimeError:
+            xv, ok = np.array(self.opti.debug.value(self.x)).ravel(), False
+        return self.fast.cm.w_of_z(xv[: nlp.n_z]), ok, time.perf_counter() - t0
+
+
+def _sx_to_mx(exprs, sx_inputs, mx_inputs):
+    """Rebuild SX expressions as MX expressions operation by operation (the MX graph an Opti
+    user writes by hand), via CasADi's algorithm view of the SX function."""
+    f = ca.Function("f", sx_inputs, exprs)
+    # MX Function whose graph is expanded to elementary MX operations
+    out = f.call(mx_inputs, True, False)  # always_inline=True: inline the SX ops into MX
+    return out

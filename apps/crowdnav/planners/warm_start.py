@@ -1,0 +1,224 @@
+"""Feasible warm start (paper section V-A) and the numeric certificate of a plan.
+
+- :func:`robot_orca_command`: the robot's *altered* ORCA policy. The robot is an ORCA agent
+  (time horizon ``robot_orca_time_horizon``) with four extra hard pseudo-constraints that
+  under-approximate its unicycle limits: two lines through the origin of velocity space bound
+  the direction change to +-0.99 w_max dt around the current heading, two lines perpendicular
+  to the heading bound the speed change to the per-step acceleration and deceleration. The
+  holonomic answer is mapped to (v, w) exactly: w = heading change / dt, v = speed along it.
+- :func:`rollout`: sequential rollout of the robot policy (or given controls) and the humans'
+  relaxed ORCA on the MPC's own lower-level rows, returning a point of the MPCC that satisfies
+  every hard constraint (lower levels solved to machine precision, with their multipliers).
+- :func:`certify`: re-solve every predicted human velocity with the numeric relaxed ORCA
+  (``crowdnav.orca.relaxed_velocities``, RVO2's own line construction) at the predicted states.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crowdnav.orca import (
+    RelaxedRows,
+    orca_lines,
+    relaxed_velocities,
+    solve_lines,
+    solve_relaxed_rows,
+)
+from crowdnav.robot import UnicycleLimits, wrap_angle
+
+from .model import MPCModel, preferred_velocity, rows_function
+
+HEADING_FRACTION = 0.99
+
+
+def _line_from_halfplane(n: np.ndarray, rho: float) -> tuple[np.ndarray, np.ndarray]:
+    """RVO2 line (point, direction) whose left side is ``n^T v >= rho`` (n unit)."""
+    return rho * n, np.array([n[1], -n[0]])
+
+
+def pseudo_lines(theta: float, v_prev: float, limits: UnicycleLimits, dt: float):
+    """The four pseudo-constraint lines (points (4, 2), directions (4, 2))."""
+    a = HEADING_FRACTION * limits.w_max * dt
+    h = np.array([math.cos(theta), math.sin(theta)])
+    lo = np.array([math.cos(theta - a), math.sin(theta - a)])
+    hi = np.array([math.cos(theta + a), math.sin(theta + a)])
+    v_hi = min(limits.v_max, v_prev + limits.acceleration * dt) * math.cos(a)
+    v_lo = max(limits.v_min, v_prev - limits.deceleration * dt)
+    rows = [
+        (np.array([-lo[1], lo[0]]), 0.0),  # left of the direction theta - a
+        (np.array([hi[1], -hi[0]]), 0.0),  # right of the direction theta + a
+        (-h, -v_hi),  # h^T v <= v_hi
+        (h, v_lo),  # h^T v >= v_lo
+    ]
+    pts, dirs = zip(*(_line_from_halfplane(n, r) for n, r in rows), strict=True)
+    return np.array(pts), np.array(dirs)
+
+
+def holonomic_to_unicycle(vel: np.ndarray, theta: float, v_prev: float,
+                          limits: UnicycleLimits, dt: float) -> tuple[float, float]:
+    """Map a holonomic velocity to (v, w): heading change first, then the speed along it;
+    clipped to the limits (a no-op for answers inside the pseudo-constraints)."""
+    speed = float(np.hypot(vel[0], vel[1]))
+    dtheta = wrap_angle(math.atan2(vel[1], vel[0]) - theta) if speed > 1e-9 else 0.0
+    w = min(max(dtheta / dt, -limits.w_max), limits.w_max)
+    lo, hi = limits.velocity_bounds(v_prev, dt)
+    return min(max(speed, lo), hi), w
+
+
+def robot_orca_command(robot_pos, theta, v_prev, robot_vel, target, human_pos, human_vel,
+                       human_radii, segments, limits: UnicycleLimits, cfg) -> tuple[float, float]:
+    """One step of the altered ORCA robot policy (see the module docstring)."""
+    lo, hi = limits.velocity_bounds(v_prev, cfg.dt)
+    if hi <= 0.0:  # reversing and unable to stop this step: brake as hard as allowed
+        return hi, 0.0
+    pos = np.vstack([np.reshape(robot_pos, (1, 2)), np.reshape(human_pos, (-1, 2))])
+    vel = np.vstack([np.reshape(robot_vel, (1, 2)), np.reshape(human_vel, (-1, 2))])
+    radii = np.concatenate([[limits.radius + cfg.human_margin],
+                            np.asarray(human_radii, float) + cfg.orca_radius_padding])
+    obstacles = [np.asarray(s, float).reshape(2, 2) for s in segments]
+    lines = orca_lines(pos, vel, radii, limits.v_max, obstacles,
+                       time_horizon=cfg.robot_orca_time_horizon,
+                       time_horizon_obst=cfg.orca_time_horizon_obst, dt=cfg.dt,
+                       neighbor_dist=1e3, max_neighbors=max(pos.shape[0] - 1, 1))
+    pts, dirs, n_obst = lines.agent(0)
+    pp, pd = pseudo_lines(theta, max(v_prev, 0.0), limits, cfg.dt)
+    pts = np.vstack([pts[:n_obst], pp, pts[n_obst:]])
+    dirs = np.vstack([dirs[:n_obst], pd, dirs[n_obst:]])
+    pref = preferred_velocity(np.reshape(robot_pos, (1, 2)), np.reshape(target, (1, 2)),
+                              np.array([limits.v_max]), cfg.dt)[0]
+    vel_new, _ = solve_lines(pts, dirs, n_obst + 4, pref, limits.v_max)
+    if not np.all(np.isfinite(vel_new)):
+        vel_new = np.zeros(2)
+    return holonomic_to_unicycle(vel_new, theta, v_prev, limits, cfg.dt)
+
+
+class Rollout:
+    """Sequential rollouts on one model's lower-level rows."""
+
+    def __init__(self, model: MPCModel):
+        self.model = model
+        key = model.key
+        self.n_lin = key.n_orca + key.n_cv + key.n_segments
+        self._rows = {}
+        for row in model.handles:
+            ll = row[0].lower_level
+            if id(ll) not in self._rows:
+                self._rows[id(ll)] = rows_function(ll, self.n_lin)
+        self._ll_of = [row[0].lower_level for row in model.handles]
+
+    def run(self, p: np.ndarray, scene: dict, controls: np.ndarray | None = None) -> np.ndarray:
+        """A feasible w: robot by `controls` (T, 2) where given (rows may be NaN: use the ORCA
+        policy there), else the altered ORCA policy; humans by relaxed ORCA."""
+        m, key, cfg, lim = self.model, self.model.key, self.model.cfg, self.model.limits
+        T, No = key.horizon, key.n_orca
+        dt = cfg.dt
+        w = np.zeros(m.n_w)
+        theta, v_prev = float(p[2]), float(p[3])
+        rpos, rvel = p[0:2].copy(), p[4:6].copy()
+        N = No + key.n_cv
+        hp = np.array(scene["human_p"], float).reshape(N, 2).copy()
+        hv = np.array(scene["human_v"], float).reshape(N, 2).copy()
+        for t in range(T):
+            # humans' relaxed ORCA at the state of step t (rows from the MPC's own model)
+            if No:
+                q = m.lower_level_parameters(w, p)
+                idx = [t * No + j for j in range(No)]  # handles are added step-major
+                qs = q[:, idx]
+                normals = np.zeros((No, self.n_lin, 2))
+                rho = np.zeros((No, self.n_lin))
+                agent = np.zeros((No, self.n_lin), bool)
+                for j in range(No):
+                    nj, rj, aj = self._rows[id(self._ll_of[j])](qs[:, j])
+                    normals[j] = np.array(nj)
+                    rho[j] = np.array(rj).ravel()
+                    agent[j] = np.array(aj).ravel() > 0.5
+                rows = RelaxedRows(normals, rho, agent, np.ones_like(agent))
+                pref = qs[4:6, :].T
+                sol = solve_relaxed_rows(rows, pref, np.asarray(key.max_speeds, float),
+                                         cfg.slack_penalty)
+            # the robot
+            target = p[6:8]
+            if controls is not None and t < len(controls) and np.all(np.isfinite(controls[t])):
+                lo, hi = lim.velocity_bounds(v_prev, dt)
+                v = min(max(float(controls[t, 0]), lo), hi)
+                wv = min(max(float(controls[t, 1]), -lim.w_max), lim.w_max)
+            else:
+                v, wv = robot_orca_command(rpos, theta, v_prev, rvel, target, hp, hv,
+                                           scene["human_r"], scene["segments"], lim, cfg)
+            w[2 * t], w[2 * t + 1] = v, wv
+            theta = theta + dt * wv
+            rvel = v * np.array([math.cos(theta), math.sin(theta)])
+            rpos = rpos + dt * rvel
+            v_prev = v
+            if No:
+                for j in range(No):
+                    off = m.handle_offsets[j][t]
+                    w[off:off + 2] = sol.velocities[j]
+                    w[off + 2] = sol.slacks[j]
+                    n_g = self._ll_of[j].n_g
+                    lam = np.concatenate([sol.row_multipliers[j, :self.n_lin],
+                                          [sol.speed_multipliers[j], sol.slack_multipliers[j]]])
+                    w[off + 3: off + 3 + n_g] = lam
+                hv[:No] = sol.velocities
+            hp = hp + dt * hv
+        fill_slacks(m, w, p)
+        return w
+
+
+def fill_slacks(m: MPCModel, w: np.ndarray, p: np.ndarray) -> None:
+    """Set the soft-constraint slacks to the smallest feasible values (in place)."""
+    key, cfg = m.key, m.cfg
+    T, N, S = key.horizon, key.n_orca + key.n_cv, key.n_segments
+    _, X, H = m.unpack(w, p)
+    k = m.n_u
+    hr = np.asarray(key.human_radii, float)
+    for t in range(1, T + 1):
+        for j in range(N):
+            d = key.robot_radius + hr[j] + cfg.human_margin
+            w[k] = max(0.0, d * d - float(np.sum((X[t, :2] - H[j, t]) ** 2)))
+            k += 1
+    segs = p[m.layout.size - 4 * S:].reshape(S, 2, 2) if S else np.zeros((0, 2, 2))
+    clear = key.robot_radius + cfg.obstacle_margin
+    for t in range(1, T + 1):
+        for i in range(S):
+            a, b = segs[i]
+            e = b - a
+            lam = min(max(float(np.dot(X[t, :2] - a, e)) / max(float(e @ e), 1e-12), 0.0), 1.0)
+            w[k] = max(0.0, clear * clear - float(np.sum((X[t, :2] - a - lam * e) ** 2)))
+            k += 1
+
+
+def certify(m: MPCModel, w: np.ndarray, p: np.ndarray, scene: dict) -> float:
+    """Largest |predicted - numeric relaxed-ORCA| human velocity over the plan (m/s); 0 when no
+    human is ORCA-modelled."""
+    key, cfg = m.key, m.cfg
+    T, No, N = key.horizon, key.n_orca, key.n_orca + key.n_cv
+    if No == 0:
+        return 0.0
+    U, X, H = m.unpack(w, p)
+    segments = [np.asarray(s, float).reshape(2, 2) for s in scene["segments"]]
+    radii = np.concatenate([np.asarray(scene["human_r"], float),
+                            [key.robot_radius]]) + cfg.orca_radius_padding
+    targets = np.asarray(scene["targets"], float).reshape(No, 2)
+    speeds = np.asarray(scene["speeds"], float).reshape(No)
+    vmax = np.concatenate([np.asarray(key.max_speeds, float), np.ones(N - No + 1)])
+    hv = np.asarray(scene["human_v"], float).reshape(N, 2).copy()
+    rv = p[4:6].copy()
+    worst = 0.0
+    for t in range(T):
+        pos = np.vstack([H[:, t], X[t, :2][None]])
+        vel = np.vstack([hv, rv[None]])
+        pref = np.zeros((N + 1, 2))
+        pref[:No] = preferred_velocity(H[:No, t], targets, speeds, cfg.dt)
+        sol = relaxed_velocities(pos, vel, pref, radii, vmax, segments,
+                                 time_horizon=cfg.orca_time_horizon,
+                                 time_horizon_obst=cfg.orca_time_horizon_obst, dt=cfg.dt,
+                                 neighbor_dist=1e3, max_neighbors=N,
+                                 slack_penalty=cfg.slack_penalty)
+        pred = (H[:No, t + 1] - H[:No, t]) / cfg.dt
+        worst = max(worst, float(np.max(np.abs(pred - sol.velocities[:No]))))
+        hv[:No] = pred
+        rv = U[t, 0] * np.array([math.cos(X[t + 1, 2]), math.sin(X[t + 1, 2])])
+    return worst
