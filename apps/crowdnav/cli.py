@@ -3,6 +3,8 @@
     crowdnav export OUT.json [--family doorway] [--humans 3] [--human-model orca] ...
     crowdnav scenarios list | save NAME OUT.json
     crowdnav metrics RECORD.json [--json]
+    crowdnav bench-planner [--planner sicnav-p] [--humans 3] [--horizon 4] [--episodes 3] --json
+    crowdnav demo [--out out/demo] [--gif]
 """
 
 from __future__ import annotations
@@ -79,8 +81,82 @@ def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
     m.set_defaults(func=_cmd_metrics)
 
 
+def _planner_config(args: argparse.Namespace) -> dict:
+    cfg = {}
+    for name in ("strategy", "backend"):
+        if getattr(args, name, None):
+            cfg[name] = getattr(args, name)
+    if getattr(args, "compile", None) is not None:
+        cfg["compile"] = args.compile
+    if getattr(args, "neighbours", None) is not None:
+        cfg["interactive_neighbours"] = args.neighbours
+    if getattr(args, "sigma", None):
+        cfg["sigma"] = tuple(args.sigma)
+    return cfg
+
+
+def _cmd_bench_planner(args: argparse.Namespace) -> int:
+    from crowdnav.planners.bench import bench_planner
+
+    out = bench_planner(
+        args.planner, args.humans, args.horizon, args.episodes, max_steps=args.max_steps,
+        baseline_solves=args.baseline_solves, first_scenario=args.first_scenario,
+        **_planner_config(args),
+    )  # fmt: skip
+    if not args.json:
+        for key, value in out.items():
+            print(f"{key:22s} {value}")
+    print(json.dumps(out))
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from crowdnav.planners.demo import run_demo
+
+    summary = run_demo(args.out, planner_name=args.planner, scenario=args.scenario,
+                       max_steps=args.max_steps, gif=args.gif, **_planner_config(args))
+    for kind, path in summary["files"].items():
+        print(f"wrote {kind}: {path}")
+    print(json.dumps(summary))
+    return 0
+
+
+def _add_solver_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strategy", choices=["penalty", "scholtes", "direct", "fischer_burmeister"])
+    p.add_argument("--backend", choices=["ipopt", "sqpmethod", "fatrop"])
+    p.add_argument("--sigma", type=float, nargs="+", help="relaxation values, in order")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
+                   help="generate C code and compile it with gcc (cached on disk)")
+    p.add_argument("--neighbours", type=int, default=None,
+                   help="model only the K nearest humans with ORCA lower levels")
+
+
+def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
+    b = sub.add_parser("bench-planner", help="closed-loop planner timing vs the Opti baseline")
+    b.add_argument("--planner", default="sicnav-p", choices=["sicnav-p", "sicnav-np", "mpc-cvmm"])
+    b.add_argument("--humans", type=int, default=3)
+    b.add_argument("--horizon", type=int, default=4, help="MPC horizon in steps")
+    b.add_argument("--episodes", type=int, default=3)
+    b.add_argument("--max-steps", type=int, default=60, help="steps per episode at most")
+    b.add_argument("--baseline-solves", type=int, default=20,
+                   help="recorded instances re-solved by the Opti baseline (0: none)")
+    b.add_argument("--first-scenario", type=int, default=0)
+    b.add_argument("--json", action="store_true", help="only the JSON line")
+    _add_solver_options(b)
+    b.set_defaults(func=_cmd_bench_planner)
+    d = sub.add_parser("demo", help="SICNav-p through a doorway: PNG (and GIF) of the episode")
+    d.add_argument("--out", default="out/demo", help="output folder")
+    d.add_argument("--planner", default="sicnav-p", choices=["sicnav-p", "sicnav-np", "mpc-cvmm"])
+    d.add_argument("--scenario", default="doorway-blocked",
+                   help="a named scenario set or a doorway test index")
+    d.add_argument("--max-steps", type=int, default=80)
+    d.add_argument("--gif", action="store_true", help="also write an animated GIF")
+    _add_solver_options(d)
+    d.set_defaults(func=_cmd_demo)
+
+
 #: Subcommand groups; other modules (planners, experiments) append their own adders here.
-SUBCOMMANDS: list[Subcommand] = [_add_sim_commands]
+SUBCOMMANDS: list[Subcommand] = [_add_sim_commands, _add_planner_commands]
 
 
 def build_parser() -> argparse.ArgumentParser:

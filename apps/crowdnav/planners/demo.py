@@ -11,6 +11,8 @@ log = logging.getLogger(__name__)
 
 DEMO_SCENARIO = "doorway-blocked"
 DEMO_MAX_STEPS = 80
+HUMAN_COLOURS = ("tab:blue", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:cyan",
+                 "tab:olive", "tab:red")
 
 
 def run_demo(out_dir: str | Path = "out/demo", *, planner_name: str = "sicnav-p",
@@ -79,7 +81,7 @@ def _draw(path, robot, humans, obstacles, goal, results, snapshots, record):
     steps = len(results)
     picks = np.unique(np.linspace(0, max(steps - 1, 0), max(snapshots, 1)).astype(int))
     fig, axes = plt.subplots(1, len(picks), figsize=(3.2 * len(picks), 6.5), squeeze=False)
-    colours = plt.cm.tab10(np.arange(n_h) % 10)
+    colours = [HUMAN_COLOURS[j % len(HUMAN_COLOURS)] for j in range(n_h)]
     for ax, k in zip(axes[0], picks, strict=True):
         _scene_axes(ax, obstacles, goal, robot, humans)
         ax.plot(robot[: k + 1, 0], robot[: k + 1, 1], color="orange", lw=2, label="robot")
@@ -111,7 +113,7 @@ def _animate(path, robot, humans, obstacles, goal, results, record):
 
     n_h = humans.shape[1]
     fig, ax = plt.subplots(figsize=(4, 6.5))
-    colours = plt.cm.tab10(np.arange(n_h) % 10)
+    colours = [HUMAN_COLOURS[j % len(HUMAN_COLOURS)] for j in range(n_h)]
 
     def frame(k):
         ax.clear()

@@ -249,7 +249,8 @@ class SICNavPlanner:
                 cert_dev <= cfg.certify_tol), status=out.status, iterations=out.iterations,
             objective=out.objective, warm_objective=start[2],
             info={"start": start[0], "late": late, "structure": key.digest(),
-                  "build_time_s": b.build_time_s, "instance": (b, p, start[1])},
+                  "build_time_s": b.build_time_s, "instance": (b, p, start[1]),
+                  "w": w_use, "scene": scene},
         )
         return res
 
