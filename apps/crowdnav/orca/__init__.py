@@ -32,6 +32,7 @@ __all__ = [
 
 from .relaxed import (  # noqa: E402
     DEFAULT_SLACK_PENALTY,
+    RelaxedOrcaError,
     RelaxedRows,
     RelaxedSolution,
     kkt_residuals,
@@ -41,6 +42,7 @@ from .relaxed import (  # noqa: E402
 
 __all__ += [
     "DEFAULT_SLACK_PENALTY",
+    "RelaxedOrcaError",
     "RelaxedRows",
     "RelaxedSolution",
     "kkt_residuals",

@@ -24,11 +24,13 @@ are O(2 M xi): large when the relaxation is used; scale rows or slack there acco
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import jit
 from .exact import OrcaLines, _run, _scene
 from .obstacles import ObstacleSet
 
@@ -45,7 +47,8 @@ class RelaxedSolution:
     velocities (n, 2); slacks (n,); row_multipliers (n, L) for ``rho - n^T v (- xi) <= 0``
     (zero on padding); speed_multipliers (n,) for ``||v||^2 - v_max^2 <= 0``;
     slack_multipliers (n,) for ``-xi <= 0``; converged (n,) bool; lines: the ORCA lines
-    the rows came from (None when solved from raw rows).
+    the rows came from (None when solved from raw rows); fallback (n,) bool: the agents the
+    clarabel fallback re-solved (None when not recorded).
     """
 
     velocities: np.ndarray
@@ -55,6 +58,7 @@ class RelaxedSolution:
     slack_multipliers: np.ndarray
     converged: np.ndarray
     lines: OrcaLines | None = None
+    fallback: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -114,188 +118,551 @@ def kkt_residuals(rows: RelaxedRows, pref: np.ndarray, max_speeds: np.ndarray,
             "multiplier_sum": scale}
 
 
-def _constraints(A: np.ndarray, b: np.ndarray, x: np.ndarray, vmax_sq: np.ndarray) -> np.ndarray:
-    """All constraint values (n, K): linear rows ``A x - b`` then the speed row."""
-    lin = np.einsum("nkj,nj->nk", A, x) - b
-    speed = x[:, 0] ** 2 + x[:, 1] ** 2 - vmax_sq
-    return np.concatenate([lin, speed[:, None]], axis=1)
+# ---------------------------------------------------------------------------------------
+# Scalar per-agent kernels (the readable reference; compiled by numba when available).
+# Per agent the variables are x = (v_x, v_y, z) with z = sqrt(M) xi, so that all three
+# have unit curvature; linear rows are A x <= b (the agent's valid rows, then -z <= 0),
+# and the speed row is |v|^2 - v_max^2 <= 0.
+# ---------------------------------------------------------------------------------------
 
 
-def _jacobian(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    n = x.shape[0]
-    g = np.zeros((n, 1, 3))
-    g[:, 0, 0] = 2.0 * x[:, 0]
-    g[:, 0, 1] = 2.0 * x[:, 1]
-    return np.concatenate([A, g], axis=1)
+@jit
+def _cholesky3_solve(h00, h01, h02, h11, h12, h22, r0, r1, r2):
+    """Solve the SPD 3x3 system H d = r (H given by its upper triangle) by Cholesky.
+
+    Returns ``(ok, d0, d1, d2)``; ``ok`` is False when H is not numerically SPD."""
+    if h00 <= 0.0:
+        return False, 0.0, 0.0, 0.0
+    l00 = math.sqrt(h00)
+    l10 = h01 / l00
+    l20 = h02 / l00
+    t = h11 - l10 * l10
+    if t <= 1e-14 * h11:
+        return False, 0.0, 0.0, 0.0
+    l11 = math.sqrt(t)
+    l21 = (h12 - l20 * l10) / l11
+    t = h22 - l20 * l20 - l21 * l21
+    if t <= 1e-14 * h22:
+        return False, 0.0, 0.0, 0.0
+    l22 = math.sqrt(t)
+    y0 = r0 / l00
+    y1 = (r1 - l10 * y0) / l11
+    y2 = (r2 - l20 * y0 - l21 * y1) / l22
+    d2 = y2 / l22
+    d1 = (y1 - l21 * d2) / l11
+    d0 = (y0 - l10 * d1 - l20 * d2) / l00
+    return True, d0, d1, d2
 
 
-def _newton_direction(J, Hn, lam, s, r_dual, r_prim, r_comp):
-    """Primal-dual Newton step for the residuals r_dual, r_prim and ``s * lam = target``
-    (``r_comp = s * lam - target``), reduced to one 3x3 system per agent."""
-    rhs = -r_dual - np.einsum("nki,nk->ni", J, (lam * r_prim - r_comp) / s)
-    dx = np.linalg.solve(Hn, rhs[..., None])[..., 0]
-    ds = -r_prim - np.einsum("nkj,nj->nk", J, dx)
-    dl = -(r_comp + lam * ds) / s
-    return dx, ds, dl
+@jit
+def _newton_dir(A, m, x, s, lam, rp, rc, h_diag, rd, w, dx, ds, dl):
+    """Primal-dual Newton direction for the residuals ``rd`` (dual), ``rp`` (primal) and
+    ``s lam - target = rc`` (entries 0..m-1 the linear rows, m the speed row), reduced to
+    one 3x3 system. Fills dx (3,), ds and dl (m + 1,). False if the system is singular."""
+    g0 = 2.0 * x[0]
+    g1 = 2.0 * x[1]
+    h00 = h_diag[0]
+    h11 = h_diag[1]
+    h22 = h_diag[2]
+    h01 = 0.0
+    h02 = 0.0
+    h12 = 0.0
+    r0 = -rd[0]
+    r1 = -rd[1]
+    r2 = -rd[2]
+    for k in range(m + 1):
+        if k < m:
+            a0 = A[k, 0]
+            a1 = A[k, 1]
+            a2 = A[k, 2]
+        else:
+            a0 = g0
+            a1 = g1
+            a2 = 0.0
+        wk = w[k]
+        h00 += wk * a0 * a0
+        h01 += wk * a0 * a1
+        h02 += wk * a0 * a2
+        h11 += wk * a1 * a1
+        h12 += wk * a1 * a2
+        h22 += wk * a2 * a2
+        t = (lam[k] * rp[k] - rc[k]) / s[k]
+        r0 -= a0 * t
+        r1 -= a1 * t
+        r2 -= a2 * t
+    ok, d0, d1, d2 = _cholesky3_solve(h00, h01, h02, h11, h12, h22, r0, r1, r2)
+    dx[0] = d0
+    dx[1] = d1
+    dx[2] = d2
+    for k in range(m):
+        ds[k] = -rp[k] - (A[k, 0] * d0 + A[k, 1] * d1 + A[k, 2] * d2)
+        dl[k] = -(rc[k] + lam[k] * ds[k]) / s[k]
+    ds[m] = -rp[m] - (g0 * d0 + g1 * d1)
+    dl[m] = -(rc[m] + lam[m] * ds[m]) / s[m]
+    return ok
 
 
-def _max_step(z: np.ndarray, dz: np.ndarray) -> np.ndarray:
-    """Largest step in [0, 1] per agent keeping ``z + a dz >= 0``."""
-    ratio = np.where(dz < 0.0, -z / np.where(dz < 0.0, dz, -1.0), np.inf)
-    return np.minimum(1.0, ratio.min(1))
+@jit
+def _max_step(s, lam, ds, dl, m1):
+    """Largest step in (0, inf) keeping ``s + a ds >= 0`` and ``lam + a dl >= 0``."""
+    a = np.inf
+    for k in range(m1):
+        if ds[k] < 0.0:
+            a = min(a, -s[k] / ds[k])
+        if dl[k] < 0.0:
+            a = min(a, -lam[k] / dl[k])
+    return a
+
+
+@jit
+def _ipm(A, b, m, p0, p1, vmax_sq, max_iter, tol, safeguard, x, s, lam, rp, rc, w, dx, ds,
+         dl, dx_aff, ds_aff, dl_aff, rd, h_diag):
+    """Mehrotra predictor-corrector primal-dual interior point for one agent, infeasible
+    start; with ``safeguard`` the steps also keep every pair near the central path.
+    Returns ``(converged, iterations)``; x, s (m+1,), lam (m+1,) hold the last
+    iterate (entry m: the speed row)."""
+    m1 = m + 1
+    x[0] = 0.0
+    x[1] = 0.0
+    x[2] = 0.0
+    for k in range(m):
+        s[k] = max(b[k], 1.0)
+        lam[k] = 1.0
+    s[m] = max(vmax_sq, 1.0)
+    lam[m] = 1.0
+    for it in range(max_iter):
+        l_sp = lam[m]
+        rd[0] = 2.0 * x[0] - 2.0 * p0 + 2.0 * l_sp * x[0]
+        rd[1] = 2.0 * x[1] - 2.0 * p1 + 2.0 * l_sp * x[1]
+        rd[2] = 2.0 * x[2]
+        rp[m] = x[0] * x[0] + x[1] * x[1] - vmax_sq + s[m]
+        r_prim = abs(rp[m])
+        lam_max = l_sp
+        mu = s[m] * l_sp
+        for k in range(m):
+            rd[0] += lam[k] * A[k, 0]
+            rd[1] += lam[k] * A[k, 1]
+            rd[2] += lam[k] * A[k, 2]
+            rp[k] = A[k, 0] * x[0] + A[k, 1] * x[1] + A[k, 2] * x[2] - b[k] + s[k]
+            r_prim = max(r_prim, abs(rp[k]))
+            lam_max = max(lam_max, lam[k])
+            mu += s[k] * lam[k]
+        mu /= m1
+        scale = 1.0 + lam_max
+        r_dual = max(abs(rd[0]), abs(rd[1]), abs(rd[2]))
+        if r_dual < tol * scale and r_prim < tol and mu < tol * scale:
+            return True, it
+        h_diag[0] = 2.0 + 2.0 * l_sp
+        h_diag[1] = 2.0 + 2.0 * l_sp
+        h_diag[2] = 2.0
+        for k in range(m1):
+            w[k] = lam[k] / s[k]
+            rc[k] = s[k] * lam[k]
+        # predictor (affine scaling)
+        if not _newton_dir(A, m, x, s, lam, rp, rc, h_diag, rd, w, dx_aff, ds_aff, dl_aff):
+            return False, it
+        a_aff = min(1.0, _max_step(s, lam, ds_aff, dl_aff, m1))
+        mu_aff = 0.0
+        for k in range(m1):
+            mu_aff += (s[k] + a_aff * ds_aff[k]) * (lam[k] + a_aff * dl_aff[k])
+        mu_aff /= m1
+        sigma = (mu_aff / max(mu, 1e-300)) ** 3
+        # corrector
+        target = sigma * mu
+        for k in range(m1):
+            rc[k] = s[k] * lam[k] + ds_aff[k] * dl_aff[k] - target
+        if not _newton_dir(A, m, x, s, lam, rp, rc, h_diag, rd, w, dx, ds, dl):
+            return False, it
+        alpha = min(1.0, 0.99 * _max_step(s, lam, ds, dl, m1))
+        # Safeguard: stay in a wide neighbourhood of the central path (s_k lam_k >= 1e-3 mu).
+        # Plain Mehrotra steps can cycle here (seen at M = 1e3 .. 1e7: the speed row is
+        # quadratic and there is no merit function); the safeguard stops that but is slower
+        # on average, so it is the second attempt.
+        for _ in range(30 if safeguard else 0):
+            mu_new = 0.0
+            low = np.inf
+            for k in range(m1):
+                pk = (s[k] + alpha * ds[k]) * (lam[k] + alpha * dl[k])
+                mu_new += pk
+                low = min(low, pk)
+            if low >= 1e-3 * mu_new / m1:
+                break
+            alpha *= 0.7
+        for q in range(3):
+            x[q] += alpha * dx[q]
+        for k in range(m1):
+            s[k] += alpha * ds[k]
+            lam[k] += alpha * dl[k]
+    return False, max_iter
+
+
+@jit
+def _solve_active(A, b, m, p0, p1, vmax_sq, act, x0, l_sp0, xa, la, idx, J, c, S, rhs):
+    """Newton's method on the KKT equations of one agent with the rows ``act`` held as
+    equalities (at most three: x has three components). Starts from x0 (and l_sp0 for the
+    speed row's curvature); fills xa (3,) and la (m + 1,; zero off the active set).
+    Returns False when the active rows are (numerically) linearly dependent or Newton
+    does not settle."""
+    k = 0
+    for r in range(m + 1):
+        la[r] = 0.0
+        if act[r]:
+            if k == 3:
+                return False
+            idx[k] = r
+            k += 1
+    xa[0] = x0[0]
+    xa[1] = x0[1]
+    xa[2] = x0[2]
+    speed = act[m]
+    l_sp = l_sp0 if speed else 0.0
+    step = np.inf
+    size = 1.0
+    for i in range(k):
+        rhs[i] = 0.0
+    for it in range(16):
+        h0 = 2.0 + 2.0 * max(l_sp, 0.0)
+        hd0 = h0
+        hd1 = h0
+        hd2 = 2.0
+        for i in range(k):
+            r = idx[i]
+            if r == m:
+                J[i, 0] = 2.0 * xa[0]
+                J[i, 1] = 2.0 * xa[1]
+                J[i, 2] = 0.0
+                c[i] = xa[0] * xa[0] + xa[1] * xa[1] - vmax_sq
+            else:
+                J[i, 0] = A[r, 0]
+                J[i, 1] = A[r, 1]
+                J[i, 2] = A[r, 2]
+                c[i] = A[r, 0] * xa[0] + A[r, 1] * xa[1] + A[r, 2] * xa[2] - b[r]
+        # gradient of the Lagrangian at the current (x, la) (la: rhs from the last step)
+        g0 = 2.0 * xa[0] - 2.0 * p0
+        g1 = 2.0 * xa[1] - 2.0 * p1
+        g2 = 2.0 * xa[2]
+        for i in range(k):
+            g0 += J[i, 0] * la[idx[i]]
+            g1 += J[i, 1] * la[idx[i]]
+            g2 += J[i, 2] * la[idx[i]]
+        # incremental step: S dla = c - J H^-1 g, S = J H^-1 J^T (H diagonal),
+        # dx = -H^-1 (g + J^T dla); the increments make a second step refine rounding
+        for i in range(k):
+            rhs[i] = c[i] - (J[i, 0] * g0 / hd0 + J[i, 1] * g1 / hd1 + J[i, 2] * g2 / hd2)
+            for j in range(i + 1):
+                S[i, j] = (J[i, 0] * J[j, 0] / hd0 + J[i, 1] * J[j, 1] / hd1
+                           + J[i, 2] * J[j, 2] / hd2)
+        # in-place Cholesky of the lower triangle, with a relative pivot test
+        for j in range(k):
+            d = S[j, j]
+            for q in range(j):
+                d -= S[j, q] * S[j, q]
+            if d <= 1e-12 * S[j, j] or d <= 0.0:
+                return False
+            d = math.sqrt(d)
+            S[j, j] = d
+            for i in range(j + 1, k):
+                t = S[i, j]
+                for q in range(j):
+                    t -= S[i, q] * S[j, q]
+                S[i, j] = t / d
+        for i in range(k):
+            t = rhs[i]
+            for q in range(i):
+                t -= S[i, q] * rhs[q]
+            rhs[i] = t / S[i, i]
+        for i in range(k - 1, -1, -1):
+            t = rhs[i]
+            for q in range(i + 1, k):
+                t -= S[q, i] * rhs[q]
+            rhs[i] = t / S[i, i]
+        d0 = g0
+        d1 = g1
+        d2 = g2
+        for i in range(k):
+            d0 += J[i, 0] * rhs[i]
+            d1 += J[i, 1] * rhs[i]
+            d2 += J[i, 2] * rhs[i]
+        d0 = -d0 / hd0
+        d1 = -d1 / hd1
+        d2 = -d2 / hd2
+        xa[0] += d0
+        xa[1] += d1
+        xa[2] += d2
+        for i in range(k):
+            la[idx[i]] += rhs[i]
+            if idx[i] == m:
+                l_sp = la[idx[i]]
+        step = max(abs(d0), abs(d1), abs(d2))
+        size = 1.0 + max(abs(xa[0]), abs(xa[1]), abs(xa[2]))
+        if not math.isfinite(step):
+            return False
+        # a linear active set is solved by the first step (the second refines rounding);
+        # with the speed row, Newton converges quadratically down to rounding noise
+        if it >= 1 and (not speed or step <= 1e-14 * size):
+            return True
+    return step <= 1e-11 * size
+
+
+@jit
+def _polish(A, b, m, p0, p1, vmax_sq, x, s, lam, trials, tol, xa, la, act, idx, J, c, S, rhs):
+    """Active-set Newton refinement of one agent's interior-point answer.
+
+    Starts from the rows with ``lam > s`` as the active set, solves the equality-constrained
+    KKT system (Newton: the speed row is quadratic) and accepts the point when its
+    multipliers are non-negative and the other rows feasible; otherwise it drops the most
+    negative multiplier or adds the most violated row and tries again (degenerate rows, with
+    zero multiplier on the boundary, are common: ``xi = 0`` whenever no agent row binds).
+    Linearly dependent active rows drop the one with the smallest interior-point multiplier.
+    Returns True on success (xa, la: the point and multipliers, la >= 0)."""
+    m1 = m + 1
+    for r in range(m1):
+        act[r] = lam[r] > s[r]
+    lam_scale = 1.0
+    for r in range(m1):
+        lam_scale = max(lam_scale, lam[r])
+    for _ in range(trials):
+        if not _solve_active(A, b, m, p0, p1, vmax_sq, act, x, lam[m], xa, la, idx, J, c, S,
+                             rhs):
+            drop = -1
+            for r in range(m1):
+                if act[r] and (drop < 0 or lam[r] / max(s[r], 1e-300)
+                               < lam[drop] / max(s[drop], 1e-300)):
+                    drop = r
+            if drop < 0:
+                return False
+            act[drop] = False
+            continue
+        neg = 0.0
+        k_neg = -1
+        viol = 0.0
+        k_viol = -1
+        for r in range(m1):
+            if act[r]:
+                if la[r] < neg:
+                    neg = la[r]
+                    k_neg = r
+            else:
+                if r == m:
+                    cr = xa[0] * xa[0] + xa[1] * xa[1] - vmax_sq
+                else:
+                    cr = A[r, 0] * xa[0] + A[r, 1] * xa[1] + A[r, 2] * xa[2] - b[r]
+                if cr > viol:
+                    viol = cr
+                    k_viol = r
+        if neg >= -tol * lam_scale and viol <= 10.0 * tol:
+            for r in range(m1):
+                la[r] = max(la[r], 0.0)
+            return True
+        if -neg >= viol:
+            act[k_neg] = False
+        else:
+            act[k_viol] = True
+    return False
+
+
+@jit
+def _relaxed_kernel(normals, rho, agent_row, valid, pref, vmax, root_m, max_iter, tol, trials,
+                    out_v, out_xi, out_lam, out_lsp, out_lxi, out_ok):
+    """Every agent's relaxed-ORCA problem: interior point, then active-set polish."""
+    n = rho.shape[0]
+    L = rho.shape[1]
+    m1max = L + 2
+    A = np.zeros((L + 1, 3))
+    b = np.zeros(L + 1)
+    rows = np.zeros(L + 1, dtype=np.int64)
+    s = np.zeros(m1max)
+    lam = np.zeros(m1max)
+    rp = np.zeros(m1max)
+    rc = np.zeros(m1max)
+    w = np.zeros(m1max)
+    ds = np.zeros(m1max)
+    dl = np.zeros(m1max)
+    ds_aff = np.zeros(m1max)
+    dl_aff = np.zeros(m1max)
+    la = np.zeros(m1max)
+    act = np.zeros(m1max, dtype=np.bool_)
+    x = np.zeros(3)
+    dx = np.zeros(3)
+    dx_aff = np.zeros(3)
+    rd = np.zeros(3)
+    h_diag = np.zeros(3)
+    xa = np.zeros(3)
+    idx = np.zeros(3, dtype=np.int64)
+    J = np.zeros((3, 3))
+    c = np.zeros(3)
+    S = np.zeros((3, 3))
+    rhs = np.zeros(3)
+    inv_rm = 1.0 / root_m
+    for a in range(n):
+        m = 0
+        for r in range(L):
+            out_lam[a, r] = 0.0
+            if valid[a, r]:
+                A[m, 0] = -normals[a, r, 0]
+                A[m, 1] = -normals[a, r, 1]
+                A[m, 2] = -inv_rm if agent_row[a, r] else 0.0
+                b[m] = -rho[a, r]
+                rows[m] = r
+                m += 1
+        A[m, 0] = 0.0
+        A[m, 1] = 0.0
+        A[m, 2] = -1.0
+        b[m] = 0.0
+        rows[m] = -1
+        m += 1
+        vmax_sq = vmax[a] * vmax[a]
+        p0 = pref[a, 0]
+        p1 = pref[a, 1]
+        ok = False
+        if vmax_sq > 0.0:
+            for attempt in range(2):
+                _ipm(A, b, m, p0, p1, vmax_sq, max_iter * (1 + attempt), tol, attempt == 1, x,
+                     s, lam, rp, rc, w, dx, ds, dl, dx_aff, ds_aff, dl_aff, rd, h_diag)
+                ok = _polish(A, b, m, p0, p1, vmax_sq, x, s, lam, trials, tol, xa, la, act,
+                             idx, J, c, S, rhs)
+                if ok:
+                    break
+        if not ok:  # report the interior-point iterate (flagged)
+            for r in range(m + 1):
+                la[r] = lam[r] if vmax_sq > 0.0 else 0.0
+            for q in range(3):
+                xa[q] = x[q] if vmax_sq > 0.0 else 0.0
+        out_v[a, 0] = xa[0]
+        out_v[a, 1] = xa[1]
+        out_xi[a] = xa[2] * inv_rm
+        for q in range(m - 1):
+            out_lam[a, rows[q]] = la[q]
+        out_lxi[a] = la[m - 1] * root_m
+        out_lsp[a] = la[m]
+        out_ok[a] = ok
+
+
+def _clarabel_agent(A, b, m, pref, vmax, trials, tol):
+    """Fallback for one agent: clarabel on the same (v, z) problem through its Python API,
+    then the same active-set polish from clarabel's point. Returns
+    ``(status, x (3,), multipliers (m + 1,), polished)``; status is clarabel's."""
+    import clarabel
+    import scipy.sparse as sp
+
+    # linear rows A x + s = b, s >= 0; speed as the cone (v_max, v) in SOC(3)
+    G = np.zeros((m + 3, 3))
+    G[:m] = A[:m]
+    G[m + 1, 0] = -1.0
+    G[m + 2, 1] = -1.0
+    h = np.concatenate([b[:m], [vmax, 0.0, 0.0]])
+    P = sp.csc_matrix(np.diag([2.0, 2.0, 2.0]))
+    q = np.array([-2.0 * pref[0], -2.0 * pref[1], 0.0])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-12
+    settings.iterative_refinement_reltol = settings.iterative_refinement_abstol = 1e-16
+    settings.iterative_refinement_max_iter = 50
+    settings.static_regularization_constant = 1e-12
+    settings.max_iter = 200
+    solver = clarabel.DefaultSolver(
+        P, q, sp.csc_matrix(G), h,
+        [clarabel.NonnegativeConeT(m), clarabel.SecondOrderConeT(3)], settings)
+    out = solver.solve()
+    status = str(out.status)
+    x = np.array(out.x, dtype=np.float64)
+    z = np.array(out.z, dtype=np.float64)
+    lam = np.zeros(m + 1)
+    lam[:m] = np.maximum(z[:m], 0.0)
+    lam[m] = max(z[m], 0.0) / (2.0 * vmax)  # SOC dual t of ||v|| <= vmax, as |v|^2 <= vmax^2
+    if not np.all(np.isfinite(x)) or "Solved" not in status:
+        return status, x, lam, False
+    s = np.zeros(m + 1)
+    s[:m] = np.maximum(b[:m] - A[:m] @ x, 0.0)
+    s[m] = max(vmax * vmax - x[0] ** 2 - x[1] ** 2, 0.0)
+    xa = np.zeros(3)
+    la = np.zeros(m + 2)
+    act = np.zeros(m + 2, dtype=np.bool_)
+    ok = _polish(A, b, m, float(pref[0]), float(pref[1]), vmax * vmax, x, s, lam, trials, tol,
+                 xa, la, act, np.zeros(3, np.int64), np.zeros((3, 3)), np.zeros(3),
+                 np.zeros((3, 3)), np.zeros(3))
+    if ok:
+        return status, xa, la[: m + 1], True
+    return status, x, lam, False
+
+
+class RelaxedOrcaError(RuntimeError):
+    """Raised when an agent's relaxed-ORCA problem has no solution found by any method (e.g.
+    the hard obstacle rows and the speed disc have an empty intersection)."""
 
 
 def solve_relaxed_rows(rows: RelaxedRows, pref_velocities: np.ndarray, max_speeds: np.ndarray,
                        slack_penalty: float = DEFAULT_SLACK_PENALTY, *, max_iter: int = 60,
-                       tol: float = 1e-10) -> RelaxedSolution:
-    """Solve every agent's relaxed-ORCA problem given its rows (see :class:`RelaxedRows`)."""
+                       tol: float = 1e-10, fallback: bool = True,
+                       strict: bool = False) -> RelaxedSolution:
+    """Solve every agent's relaxed-ORCA problem given its rows (see :class:`RelaxedRows`).
+
+    Each agent: the compiled interior point plus active-set polish; an agent whose polish
+    fails is re-solved by clarabel (``fallback=True``), whose answer is polished the same
+    way. ``converged[i]`` is False only when both fail; then a warning is logged, or with
+    ``strict=True`` a :class:`RelaxedOrcaError` naming the agents is raised.
+    """
     M = float(slack_penalty)
     if not np.isfinite(M) or M <= 0.0:
         raise ValueError(f"slack_penalty must be a finite positive number, got {slack_penalty!r}")
-    pref = np.asarray(pref_velocities, dtype=np.float64)
-    vmax = np.asarray(max_speeds, dtype=np.float64)
+    pref = np.ascontiguousarray(pref_velocities, dtype=np.float64)
+    vmax = np.ascontiguousarray(max_speeds, dtype=np.float64)
     n, L = rows.rho.shape
     if n == 0:
         z = np.zeros(0)
-        return RelaxedSolution(np.zeros((0, 2)), z, np.zeros((0, L)), z, z, np.zeros(0, bool))
-    # Internally x = (v, z) with z = sqrt(M) xi, so that all three variables have unit
-    # curvature. Linear rows A x <= b: rho - n.v - [agent] z / sqrt(M) <= 0, then -z <= 0.
-    root_m = np.sqrt(M)
-    A = np.zeros((n, L + 1, 3))
-    A[:, :L, :2] = -rows.normals
-    A[:, :L, 2] = -rows.agent_row.astype(np.float64) / root_m
-    A[:, L, 2] = -1.0
-    b = np.zeros((n, L + 1))
-    b[:, :L] = -rows.rho
-    valid = np.concatenate([rows.valid, np.ones((n, 2), dtype=bool)], axis=1)
-    # Padding rows become 0 <= 1 (never active).
-    A[:, :L][~rows.valid] = 0.0
-    b[:, :L][~rows.valid] = 1.0
-    vmax_sq = vmax**2
-    H0 = np.zeros((n, 3, 3))
-    H0[:, 0, 0] = H0[:, 1, 1] = 2.0
-    H0[:, 2, 2] = 2.0
-    q = np.zeros((n, 3))
-    q[:, :2] = -2.0 * pref
-
-    x = np.zeros((n, 3))
-    c = _constraints(A, b, x, vmax_sq)
-    s = np.maximum(-c, 1.0)
-    lam = np.ones_like(s)
-    K = s.shape[1]
-    done = np.zeros(n, dtype=bool)
-    for _ in range(max_iter):
-        J = _jacobian(A, x)
-        H = H0.copy()
-        H[:, 0, 0] += 2.0 * lam[:, -1]
-        H[:, 1, 1] += 2.0 * lam[:, -1]
-        r_dual = np.einsum("nkj,nk->nj", J, lam) + np.einsum("nij,nj->ni", H0, x) + q
-        r_prim = c + s
-        mu = (s * lam).sum(1) / K
-        scale = 1.0 + np.abs(lam).max(1)
-        done |= ((np.abs(r_dual).max(1) < tol * scale) & (np.abs(r_prim).max(1) < tol)
-                 & (mu < tol * scale))
-        if done.all():
-            break
-        w = lam / s
-        Hn = H + np.einsum("nki,nk,nkj->nij", J, w, J)
-        Hn[done] = np.eye(3)
-
-        dx, ds, dl = _newton_direction(J, Hn, lam, s, r_dual, r_prim, s * lam)
-        a_aff = np.minimum(_max_step(s, ds), _max_step(lam, dl))
-        mu_aff = ((s + a_aff[:, None] * ds) * (lam + a_aff[:, None] * dl)).sum(1) / K
-        sigma = (mu_aff / np.maximum(mu, 1e-300)) ** 3
-        dx, ds, dl = _newton_direction(J, Hn, lam, s, r_dual, r_prim,
-                                       s * lam + ds * dl - (sigma * mu)[:, None])
-        alpha = 0.99 * np.minimum(_max_step(s, ds), _max_step(lam, dl))
-        alpha = np.where(done, 0.0, alpha)[:, None]
-        x = x + alpha * dx
-        s = s + alpha * ds
-        lam = lam + alpha * dl
-        c = _constraints(A, b, x, vmax_sq)
-    x, lam, converged = _polish(A, b, H0, q, x, lam, s, valid, vmax_sq)
-    return RelaxedSolution(
-        velocities=x[:, :2].copy(),
-        slacks=x[:, 2] / root_m,
-        row_multipliers=np.where(rows.valid, lam[:, :L], 0.0),
-        speed_multipliers=lam[:, -1].copy(),
-        slack_multipliers=lam[:, L] * root_m,
-        converged=converged,
-    )
-
-
-def _newton_on_active(A, b, H0, q, x, act, lam_act, vmax_sq, iters: int = 8):
-    """Newton's method on the KKT equations of one agent with ``act`` held as equalities."""
-    K = A.shape[0] + 1
-    xa = x.copy()
-    la = lam_act.copy()
-    is_speed = act == K - 1
-    lin = act[~is_speed]
-    for _ in range(iters):
-        Ja = np.zeros((act.size, 3))
-        ca = np.zeros(act.size)
-        Ja[~is_speed] = A[lin]
-        ca[~is_speed] = A[lin] @ xa - b[lin]
-        mu_speed = 0.0
-        if is_speed.any():
-            Ja[is_speed] = [2.0 * xa[0], 2.0 * xa[1], 0.0]
-            ca[is_speed] = xa[0] ** 2 + xa[1] ** 2 - vmax_sq
-            mu_speed = la[is_speed][0]
-        H = H0.copy()
-        H[0, 0] += 2.0 * mu_speed
-        H[1, 1] += 2.0 * mu_speed
-        g = H0 @ xa + q + Ja.T @ la
-        kkt = np.zeros((3 + act.size, 3 + act.size))
-        kkt[:3, :3] = H
-        kkt[:3, 3:] = Ja.T
-        kkt[3:, :3] = Ja
-        rhs = -np.concatenate([g, ca])
-        step = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
-        xa = xa + step[:3]
-        la = la + step[3:]
-        # Linear active sets are solved by the first step (the second refines rounding).
-        if (not is_speed.any() and _ >= 1) or np.abs(step[:3]).max() <= 1e-15:
-            break
-    return xa, la
-
-
-def _polish(A, b, H0, q, x, lam, s, valid, vmax_sq, trials: int = 6, tol: float = 1e-10):
-    """Active-set Newton refinement of each agent's IPM answer.
-
-    Starts from the constraints with ``lam > s`` as the active set, solves the
-    equality-constrained KKT system (Newton: the speed row is quadratic) and accepts the
-    point when its multipliers are non-negative and the other rows feasible; otherwise it
-    drops the most negative multiplier or adds the most violated row and tries again
-    (degenerate rows, with zero multiplier on the boundary, are common: ``xi = 0`` whenever
-    no agent row binds). If no trial passes, the IPM point is kept and flagged.
-    """
-    n, K = lam.shape
-    x_out = x.copy()
-    lam_out = lam.copy()
-    ok_all = np.zeros(n, dtype=bool)
-    for a in range(n):
-        act = np.where((lam[a] > s[a]) & valid[a])[0]
-        for _ in range(trials):
-            xa, la = _newton_on_active(A[a], b[a], H0[a], q[a], x[a], act, lam[a, act],
-                                       vmax_sq[a])
-            if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(la))):
-                break
-            c_all = np.concatenate([A[a] @ xa - b[a], [xa[0] ** 2 + xa[1] ** 2 - vmax_sq[a]]])
-            c_all = np.where(valid[a], c_all, -np.inf)
-            c_all[act] = -np.inf
-            neg = la.min(initial=0.0)
-            viol = c_all.max()
-            if neg >= -tol and viol <= tol:
-                x_out[a] = xa
-                lam_out[a] = 0.0
-                lam_out[a, act] = np.maximum(la, 0.0)
-                ok_all[a] = True
-                break
-            if -neg >= viol:
-                act = np.delete(act, int(np.argmin(la)))
-            else:
-                act = np.sort(np.append(act, int(np.argmax(c_all))))
-    return x_out, lam_out, ok_all
+        return RelaxedSolution(np.zeros((0, 2)), z, np.zeros((0, L)), z, z, np.zeros(0, bool),
+                               fallback=np.zeros(0, bool))
+    if vmax.ndim == 0:
+        vmax = np.full(n, float(vmax))
+    normals = np.ascontiguousarray(rows.normals, dtype=np.float64)
+    rho = np.ascontiguousarray(rows.rho, dtype=np.float64)
+    agent_row = np.ascontiguousarray(rows.agent_row, dtype=np.bool_)
+    valid = np.ascontiguousarray(rows.valid, dtype=np.bool_)
+    root_m = float(np.sqrt(M))
+    trials = 8
+    v = np.zeros((n, 2))
+    xi = np.zeros(n)
+    lam = np.zeros((n, L))
+    l_sp = np.zeros(n)
+    l_xi = np.zeros(n)
+    ok = np.zeros(n, dtype=np.bool_)
+    _relaxed_kernel(normals, rho, agent_row, valid, pref, vmax, root_m, int(max_iter),
+                    float(tol), trials, v, xi, lam, l_sp, l_xi, ok)
+    used = np.zeros(n, dtype=np.bool_)
+    failures: list[tuple[int, str]] = []
+    for a in np.where(~ok)[0] if fallback else []:
+        used[a] = True
+        rws = np.where(valid[a])[0]
+        m = len(rws) + 1
+        A = np.zeros((m, 3))
+        A[:-1, :2] = -normals[a, rws]
+        A[:-1, 2] = -agent_row[a, rws].astype(np.float64) / root_m
+        A[-1, 2] = -1.0
+        b = np.concatenate([-rho[a, rws], [0.0]])
+        status, x, la, polished = _clarabel_agent(A, b, m, pref[a], float(vmax[a]), trials, tol)
+        if "Solved" not in status or not np.all(np.isfinite(x)) or not np.all(np.isfinite(la)):
+            failures.append((int(a), status))
+            continue
+        if not polished:
+            log.warning("relaxed ORCA: agent %d solved by clarabel (%s) but not polished; "
+                        "its KKT residuals are clarabel's", a, status)
+        v[a] = x[:2]
+        xi[a] = x[2] / root_m
+        lam[a] = 0.0
+        lam[a, rws] = la[: m - 1]
+        l_xi[a] = la[m - 1] * root_m
+        l_sp[a] = la[m]
+        ok[a] = True
+    if not fallback and not ok.all():
+        failures = [(int(a), "interior point and polish failed") for a in np.where(~ok)[0]]
+    if failures:
+        msg = "relaxed ORCA: no solution for " + ", ".join(
+            f"agent {a} ({st})" for a, st in failures)
+        if strict:
+            raise RelaxedOrcaError(msg)
+        log.warning(msg)
+    return RelaxedSolution(velocities=v, slacks=xi, row_multipliers=lam, speed_multipliers=l_sp,
+                           slack_multipliers=l_xi, converged=ok, fallback=used)
 
 
 def relaxed_velocities(
@@ -312,20 +679,23 @@ def relaxed_velocities(
     neighbor_dist: float = 10.0,
     max_neighbors: int = 10,
     slack_penalty: float = DEFAULT_SLACK_PENALTY,
+    strict: bool = True,
 ) -> RelaxedSolution:
     """Relaxed-ORCA velocities, slacks and multipliers of all agents.
 
     The rows are exactly the ORCA lines of :func:`compute_velocities` (same neighbours, same
     obstacle procedure); agent rows are relaxed with one shared slack per agent, obstacle
     rows stay hard. Inputs and errors as :func:`compute_velocities`, plus ``slack_penalty``
-    (M > 0).
+    (M > 0). Every returned agent is converged: an agent that neither the compiled solver
+    nor the clarabel fallback solves (e.g. hard obstacle rows outside the speed disc) raises
+    :class:`RelaxedOrcaError` naming it (``strict=False``: log a warning and return it with
+    ``converged`` False instead).
     """
     s = _scene(positions, velocities, pref_velocities, radii, max_speeds, obstacles,
                time_horizon, time_horizon_obst, dt, neighbor_dist, max_neighbors)
     lines = _run(s, solve=False)[0]
     rows = RelaxedRows.from_lines(lines)
-    sol = solve_relaxed_rows(rows, s.pref_velocities, s.max_speeds, slack_penalty)
-    if not sol.converged.all():
-        log.warning("relaxed ORCA: polish failed for agents %s", np.where(~sol.converged)[0])
+    sol = solve_relaxed_rows(rows, s.pref_velocities, s.max_speeds, slack_penalty, strict=strict)
     return RelaxedSolution(sol.velocities, sol.slacks, sol.row_multipliers,
-                           sol.speed_multipliers, sol.slack_multipliers, sol.converged, lines)
+                           sol.speed_multipliers, sol.slack_multipliers, sol.converged, lines,
+                           sol.fallback)
