@@ -1,0 +1,174 @@
+"""SICNav planner tests: qualitative scenarios, fallback cascade, certificates, limits."""
+
+from __future__ import annotations
+
+import math
+
+import crowdnav.sim  # noqa: F401
+import gymnasium as gym
+import numpy as np
+import pytest
+from crowdnav.planners import BRANCHES, SICNavPlanner, make_planner
+from crowdnav.planners.bench import run_episode
+from crowdnav.planners.warm_start import certify
+from crowdnav.robot import UnicycleLimits
+from crowdnav.sim.metrics import episode_metrics
+
+LIM = UnicycleLimits()
+DT = 0.25
+
+
+def _env(scenario_set=None, humans=3):
+    if scenario_set:
+        return gym.make("crowdnav/Doorway-v0", humans=humans, scenario_set=scenario_set)
+    return gym.make("crowdnav/Doorway-v0", humans=humans, split="test")
+
+
+def _check_limits(results, v0=0.0):
+    v_prev = v0
+    for r in results:
+        v, w = r.command
+        assert np.all(np.isfinite(r.command))
+        assert r.branch in BRANCHES
+        lo, hi = LIM.velocity_bounds(v_prev, DT)
+        assert lo - 1e-9 <= v <= hi + 1e-9
+        assert abs(w) <= LIM.w_max + 1e-9
+        v_prev = v
+
+
+def _episode(name, scenario_set, max_steps, **cfg):
+    env = _env(scenario_set)
+    planner = make_planner(name, **cfg)
+    results, info, terminated = run_episode(planner, env, 0, max_steps)
+    return results, episode_metrics(env.unwrapped.episode_record()), terminated
+
+
+def test_blocked_goal_sicnav_p_reaches_goal():
+    results, m, terminated = _episode("sicnav-p", "blocked-goal", 70)
+    _check_limits(results)
+    assert terminated and m.success
+    assert m.collision_steps == 0
+    assert np.mean([r.branch == "solver" for r in results]) > 0.5
+
+
+def test_doorway_blocked_sicnav_p_reaches_goal():
+    results, m, terminated = _episode("sicnav-p", "doorway-blocked", 70)
+    _check_limits(results)
+    assert terminated and m.success
+    assert m.collision_steps <= COLLISION_STEPS_DOORWAY_BLOCKED
+
+
+COLLISION_STEPS_DOORWAY_BLOCKED = 2
+"""What our runs show (see docs/planner.md): the walker pair pushes into the robot for up to
+two steps while it waits beside the door; the paper's run is collision-free."""
+
+
+@pytest.mark.parametrize("scenario_set", ["blocked-goal", "doorway-blocked"])
+def test_mpc_cvmm_runs_and_is_reported(scenario_set):
+    results, m, terminated = _episode("mpc-cvmm", scenario_set, 40)
+    _check_limits(results)
+    assert len(results) > 0
+    # no assertion on success: MPC-CVMM's outcome is reported in docs/planner.md
+    assert all(r.predictions.shape == (3, 4, 2) for r in results)
+
+
+@pytest.mark.parametrize("force", ["failure", "timeout"])
+def test_forced_failures_brake_safely_and_episode_continues(force):
+    env = _env()
+    planner = make_planner("sicnav-p", force=force)
+    results, info, terminated = run_episode(planner, env, 0, 12)
+    assert len(results) == 12  # the episode went on
+    assert all(r.branch != "solver" for r in results)
+    _check_limits(results)
+
+
+def test_warm_start_failure_falls_to_shifted_then_brake(monkeypatch):
+    env = _env()
+    planner = make_planner("sicnav-p")
+    obs, info = env.reset(options={"scenario": 0})
+    for _ in range(3):  # a few normal steps so that a previous plan exists
+        a = planner(obs, info)
+        obs, *_, info = env.step(a)
+    planner.config = planner.config.with_(force="failure")
+    from crowdnav.planners import sicnav
+
+    real_run = sicnav.Rollout.run
+
+    def broken(self, p, scene, controls=None):
+        w = real_run(self, p, scene, controls)
+        if controls is None:
+            w[:] = np.nan  # the ORCA warm start is broken
+        return w
+
+    monkeypatch.setattr(sicnav.Rollout, "run", broken)
+    a = planner(obs, info)
+    assert planner.last.branch == "shifted"
+    obs, *_, info = env.step(a)
+
+    def all_broken(self, p, scene, controls=None):
+        return np.full(self.model.n_w, np.nan)
+
+    monkeypatch.setattr(sicnav.Rollout, "run", all_broken)
+    v_prev = float(obs["robot_command"][0])
+    a = planner(obs, info)
+    assert planner.last.branch == "brake"
+    assert a[0] == pytest.approx(max(0.0, v_prev - LIM.deceleration * DT))
+    env.step(a)
+
+
+def test_certificates_predictions_are_relaxed_orca_argmins():
+    env = _env(humans=3)
+    planner = make_planner("sicnav-p", certify=False)
+    checked = 0
+    for scenario in (1, 2):
+        planner.reset()
+        obs, info = env.reset(options={"scenario": scenario})
+        for _ in range(6):
+            a = planner(obs, info)
+            r = planner.last
+            b, p, _w0 = r.info["instance"]
+            if r.branch == "solver":
+                # independent numeric relaxed ORCA (RVO2 line construction) at the predicted
+                # states of the accepted plan
+                dev = certify(b.model, r.info["w"], p, r.info["scene"])
+                assert dev <= 1e-3
+                checked += 1
+            obs, *_, info = env.step(a)
+    assert checked >= 6
+
+
+def test_planner_never_returns_nan_on_bad_input():
+    env = _env()
+    obs, info = env.reset(options={"scenario": 0})
+    planner = SICNavPlanner("sicnav-p")
+    bad = dict(obs)
+    bad["human_positions"] = np.full_like(obs["human_positions"], np.nan)
+    a = planner(bad, info)
+    assert np.all(np.isfinite(a)) and planner.last.branch == "brake"
+
+
+def test_structure_cache_reused():
+    env = _env()
+    planner = make_planner("sicnav-np")
+    obs, info = env.reset(options={"scenario": 0})
+    planner(obs, info)
+    d1 = planner.last.info["structure"]
+    obs, *_ = env.step(planner.last.command)
+    planner(obs, info)
+    assert planner.last.info["structure"] == d1
+    assert planner.last.info["start"] in ("warm_start", "shifted")
+
+
+@pytest.mark.slow
+def test_fifty_doorway_scenarios_n3():
+    env = _env(humans=3)
+    planner = make_planner("sicnav-p")
+    metrics = []
+    for s in range(50):
+        run_episode(planner, env, s, None)
+        metrics.append(episode_metrics(env.unwrapped.episode_record()))
+    success = np.mean([m.success for m in metrics])
+    coll = sum(m.collision_steps for m in metrics) / sum(m.total_steps for m in metrics)
+    assert success >= 0.98
+    assert coll <= 0.01
+    assert not math.isnan(coll)
