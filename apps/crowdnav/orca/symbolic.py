@@ -21,6 +21,10 @@ from .geometry import RVO_INFTY
 #: branches, or within 1e-12 of a case boundary).
 GUARD = 1e-12
 
+#: Below this |c| (collision case, c = v_rel - p_rel / dt) the agent row uses the unit
+#: ``fallback`` direction, as the numeric geometry does at c = 0 (see agent_halfplane).
+COLLISION_DIRECTION_FLOOR = 1e-9
+
 Expr = Any  # casadi SX / MX / DM or a float
 
 
@@ -98,14 +102,21 @@ def agent_halfplane(
     dot2 = rvx * leg_dir[0] + rvy * leg_dir[1]
     leg_u = [dot2 * leg_dir[0] - rvx, dot2 * leg_dir[1] - rvy]
 
-    # Collision: cut-off circle of time dt.
+    # Collision: cut-off circle of time dt. Where |c| < COLLISION_DIRECTION_FLOOR the
+    # direction of c is rounding noise (coincident agents with nearly equal velocities) and
+    # the numeric geometry's degenerate choice is used: u along the unit ``fallback``
+    # (geometry.agent_line uses it at c = 0), with |c| replaced by its component along
+    # ``fallback`` (equal to |c| at c = 0 and whenever c points along it). That branch is
+    # linear in c, so its derivatives are bounded (no 1/|c| or 1/GUARD factors); the other
+    # branch is c / |c| with |c| >= the floor.
     cx = rvx - inv_dt * rpx
     cy = rvy - inv_dt * rpy
     c_len_sq = cx * cx + cy * cy
-    c_len = _safe_sqrt(c_len_sq)
-    ucx = ca.if_else(c_len_sq > 0.0, cx / c_len, fallback[0])
-    ucy = ca.if_else(c_len_sq > 0.0, cy / c_len, fallback[1])
-    c_true_len = ca.sqrt(c_len_sq + GUARD * GUARD) - GUARD  # = |c| up to 1e-12, smooth
+    tiny = c_len_sq <= COLLISION_DIRECTION_FLOOR**2
+    c_len = ca.sqrt(ca.fmax(c_len_sq, COLLISION_DIRECTION_FLOOR**2))
+    ucx = ca.if_else(tiny, fallback[0], cx / c_len)
+    ucy = ca.if_else(tiny, fallback[1], cy / c_len)
+    c_true_len = ca.if_else(tiny, fallback[0] * cx + fallback[1] * cy, c_len)
     coll_dir = [ucy, -ucx]
     coll_u = [(r * inv_dt - c_true_len) * ucx, (r * inv_dt - c_true_len) * ucy]
 

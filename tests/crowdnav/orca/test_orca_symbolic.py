@@ -119,3 +119,39 @@ def test_many_random_states_vectorised(agent_fn, segment_fn) -> None:
     ref = np.array([_numeric_agent(row) for row in z]).T
     np.testing.assert_allclose(np.array(out), ref, atol=1e-9)
     assert np.all(np.isfinite(np.array(jac)))
+
+
+@pytest.mark.parametrize("fallback", [(1.0, 0.0), (-1.0, 0.0)])
+@pytest.mark.parametrize("state", [
+    [0, 0, 0.3, 0.1, 0, 0, 0.3, 0.1, 0.6, 2.0, 0.25],    # coincident, equal velocities
+    [0, 0, 1e-13, 0, 0, 0, 0, 0, 0.6, 2.0, 0.25],       # coincident, |w| = 1e-13
+    [0, 0, -1e-13, 0, 0, 0, 0, 0, 0.6, 2.0, 0.25],      # ... pointing against fallback
+    [0, 0, 0, 1e-13, 0, 0, 0, 0, 0.6, 2.0, 0.25],       # ... perpendicular to it
+    [0, 0, 1.2, 0, 0.3, 0, 0, 0, 0.6, 2.0, 0.25],       # overlapping, w = v_rel - p/dt = 0
+    [0, 0, 1.2 + 1e-13, 0, 0.3, 0, 0, 0, 0.6, 2.0, 0.25],  # ... |w| = 1e-13
+])
+def test_agent_collision_degenerate_w(state, fallback) -> None:
+    """Collision case with |w| below the floor (coincident agents with nearly equal
+    velocities): a unit normal along the numeric geometry's fallback choice, the value of
+    the numeric row where the direction of w agrees with the fallback (w = 0 or along it),
+    and bounded first and second derivatives (they used to reach 1e16 and 8e12)."""
+    x = ca.SX.sym("x", 11)
+    n, rho = S.agent_halfplane(x[0:2], x[2:4], x[4:6], x[6:8], x[8], x[9], x[10],
+                               fallback=fallback)
+    out = ca.vertcat(n, rho)
+    f = ca.Function("f", [x], [out, ca.jacobian(out, x), ca.hessian(rho, x)[0]])
+    z = np.array(state, float)
+    o, jac, hess = (np.array(a) for a in f(z))
+    o = o.ravel()
+    assert abs(np.hypot(o[0], o[1]) - 1.0) < 1e-15  # unit normal
+    np.testing.assert_allclose(o[:2], fallback, atol=0)  # n = (-d_y, d_x) = (u_x, u_y)
+    w = np.array([z[2] - z[6], z[3] - z[7]]) - (z[4:6] - z[0:2]) / z[10]
+    qx, qy, dx, dy = agent_line(z[4] - z[0], z[5] - z[1], z[2] - z[6], z[3] - z[7], z[2], z[3],
+                                z[8], 1.0 / z[9], 1.0 / z[10], fallback[0], fallback[1])
+    numeric = np.array([-dy, dx, -dy * qx + dx * qy])
+    if np.linalg.norm(w) == 0.0 or np.dot(w, fallback) == np.linalg.norm(w):
+        np.testing.assert_allclose(o, numeric, rtol=0, atol=1e-12)
+    else:  # the numeric direction of a 1e-13 vector is rounding noise; rho still close
+        assert abs(o[2] - numeric[2]) < 1e-3 + 2 * 0.6 / 0.25
+    assert np.all(np.isfinite(jac)) and np.abs(jac).max() < 1e8
+    assert np.all(np.isfinite(hess)) and np.abs(hess).max() < 1e8
