@@ -3,8 +3,12 @@
 Prints JSON. Scenes: n agents (10 / 50 / 200) in a square sized for a constant density,
 with four segment walls and a box obstacle. Each timing is the median of many repeats of
 one call (ours: one `compute_velocities`; RVO2: one `do_step` after resetting the state,
-the reset not timed). Also times the relaxed-ORCA solver against clarabel (one QCQP per
-agent) to document that choice. Usage: python benchmarks/orca_speed.py [--repeats N]
+the reset not timed). Also times the relaxed-ORCA solver (`relaxed_velocities`, lines
+included) against a Python loop over clarabel (one QCQP per agent, rows given, so
+clarabel's time excludes the line construction) to document that choice; with
+``--before REV`` also the `solve_relaxed_rows` of git revision REV (e.g. the numpy-batched
+solver) on the same rows, for a before/after in one run.
+Usage: python benchmarks/orca_speed.py [--repeats N] [--before REV]
 """
 
 from __future__ import annotations
@@ -78,7 +82,25 @@ def time_rvo2(s: dict, repeats: int) -> tuple[float, np.ndarray]:
     return _median_time(sim.do_step, repeats, setup=reset), out
 
 
-def time_relaxed(s: dict, repeats: int) -> dict:
+def _solver_at_revision(rev: str):
+    """`solve_relaxed_rows` of crowdnav/orca/relaxed.py at git revision ``rev``."""
+    import pathlib
+    import subprocess
+    import sys
+    import types
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    src = subprocess.run(["git", "show", f"{rev}:apps/crowdnav/orca/relaxed.py"], cwd=root,
+                         check=True, capture_output=True, text=True).stdout
+    name = "crowdnav.orca._relaxed_before"
+    mod = types.ModuleType(name)
+    mod.__package__ = "crowdnav.orca"
+    sys.modules[name] = mod
+    exec(compile(src, f"{rev}:relaxed.py", "exec"), mod.__dict__)
+    return mod.solve_relaxed_rows
+
+
+def time_relaxed(s: dict, repeats: int, before=None) -> dict:
     """Our batched IPM vs clarabel solving each agent's relaxed QCQP (same rows)."""
     import clarabel
     import scipy.sparse as sp
@@ -118,15 +140,29 @@ def time_relaxed(s: dict, repeats: int) -> dict:
 
     ref = clarabel_all()
     t_cl = _median_time(clarabel_all, max(3, repeats // 50))
-    return {"ours_s": ours, "clarabel_s": t_cl, "clarabel_over_ours": t_cl / ours,
-            "max_velocity_difference": float(np.abs(ref - sol.velocities).max())}
+    out = {"ours_s": ours, "clarabel_s": t_cl, "clarabel_over_ours": t_cl / ours,
+           "max_velocity_difference": float(np.abs(ref - sol.velocities).max())}
+    if before is not None:
+        pref = s["pref_velocities"]
+        vm = np.full(len(pref), vmax)
+        before(rows, pref, vm, M)
+        t_rows = _median_time(lambda: before(rows, pref, vm, M), max(3, repeats // 50))
+        from crowdnav.orca.exact import _run, _scene
+
+        sc = _scene(*args, **s["kw"])
+        t_lines = _median_time(lambda: _run(sc, solve=False), max(3, repeats // 50))
+        out.update(before_s=t_rows + t_lines, before_rows_s=t_rows, lines_s=t_lines)
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=500)
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 200])
+    parser.add_argument("--before", default=None,
+                        help="git revision whose relaxed solver to time as 'before'")
     args = parser.parse_args()
+    before = _solver_at_revision(args.before) if args.before else None
     results = []
     for n in args.sizes:
         s = scene(n)
@@ -138,7 +174,7 @@ def main() -> None:
                        max_velocity_difference=float(np.abs(v_ours - v_rvo).max()))
         except ImportError:
             row.update(rvo2_us=None, ratio_ours_over_rvo2=None)
-        row["relaxed"] = time_relaxed(s, args.repeats)
+        row["relaxed"] = time_relaxed(s, args.repeats, before)
         results.append(row)
     print(json.dumps({"benchmark": "orca_speed", "results": results}, indent=2))
 

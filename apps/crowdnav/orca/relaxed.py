@@ -8,11 +8,36 @@ For each agent, with ``x = (v, xi)``::
          n_i^T v >= rho_i           (obstacle rows, hard)
          xi >= 0
 
-Strongly convex, so the answer is unique. The solver is a small dedicated batched
-primal-dual interior-point method (Mehrotra predictor-corrector, one 3x3 Newton system per
-agent and iteration, all agents vectorised in numpy), followed by an active-set Newton
-polish that makes the KKT residuals of the returned point and multipliers close to machine
-precision. Measured against clarabel in ``benchmarks/orca_speed.py``.
+Strongly convex, so the answer is unique. Solver, per agent, in one compiled kernel
+(numba via ``_jit``; ``CROWDNAV_ORCA_JIT=0`` runs the same scalar source as the readable
+pure-Python reference), in the scaled slack ``z = sqrt(M) xi`` (unit curvature in all of
+``(v, z)``):
+
+1. a Mehrotra predictor-corrector primal-dual interior point (one 3x3 Cholesky per
+   iteration);
+2. an active-set Newton polish from the interior point's guess (rows with ``lam > s``),
+   solved incrementally (range space, so a second step refines rounding), which makes the
+   KKT residuals of the returned point and multipliers close to machine precision;
+3. if the polish fails: the interior point again with a central-path safeguard
+   (``s_k lam_k >= 1e-3 mu``), then the polish again. Plain Mehrotra steps can cycle on
+   this problem, because the speed row is quadratic and there is no merit function; that
+   happened at M = 1e3 .. 1e7 (e.g. a 4-cycle with primal residual ~0.3) and, with a polish
+   that needed exact termination, used to return a wrong answer flagged only by
+   ``converged=False``;
+4. if that fails too: clarabel on the same problem through its Python API, polished the
+   same way (:func:`solve_relaxed_rows` ``fallback``); an agent none of these solves is
+   reported (``converged`` False and a warning, or :class:`RelaxedOrcaError` with
+   ``strict``; :func:`relaxed_velocities` is strict by default).
+
+Over 400 seeded scenes x M in {1, 1e2, ..., 1e7} (31297 agent problems) steps 1-3 solved
+every agent (step 4, clarabel, was never needed); step 3 handles the reviewer's cycling
+cases. Measured with ``benchmarks/orca_speed.py --before 4d7ffcb`` (same run, same rows,
+M = 1e6, median; ``relaxed_velocities`` including the line construction against a Python
+loop over clarabel given the rows): 10 / 50 / 200 agents: this solver 0.16 / 0.49 / 1.85
+ms, the previous numpy-batched IPM 5.8 / 22.9 / 73.4 ms, clarabel 5.3 / 22.3 / 68.7 ms
+(35-45x faster than clarabel; the machine was loaded, the reviewer measured clarabel at
+2.2 / 15.9 ms for 10 / 50). The numpy batch lost to clarabel because of its per-iteration
+array overhead and the per-agent Python polish; a per-agent compiled loop has neither.
 
 Default penalty: ``M = 1e6`` (the reference implementation's 100 on a slack scaled by
 1e-2). With a quadratic penalty ``xi > 0`` whenever an agent row binds, since
