@@ -147,7 +147,7 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
     d = sub.add_parser("demo", help="SICNav-p through a doorway: PNG (and GIF) of the episode")
     d.add_argument("--out", default="out/demo", help="output folder")
     d.add_argument("--planner", default="sicnav-p", choices=["sicnav-p", "sicnav-np", "mpc-cvmm"])
-    d.add_argument("--scenario", default="doorway-blocked",
+    d.add_argument("--scenario", default="0",
                    help="a named scenario set or a doorway test index")
     d.add_argument("--max-steps", type=int, default=80)
     d.add_argument("--gif", action="store_true", help="also write an animated GIF")

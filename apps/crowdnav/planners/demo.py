@@ -9,7 +9,8 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-DEMO_SCENARIO = "doorway-blocked"
+DEMO_SCENARIO = "0"
+"""Doorway test scenario 0 (N = 3 ORCA humans); "doorway-blocked" is the Fig. 6 set."""
 DEMO_MAX_STEPS = 80
 HUMAN_COLOURS = ("tab:blue", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:cyan",
                  "tab:olive", "tab:red")
@@ -98,7 +99,7 @@ def _draw(path, robot, humans, obstacles, goal, results, snapshots, record):
             ax.plot(pred[:, 0], pred[:, 1], "s--", color="green", ms=2.5, lw=1.2,
                     label="predictions" if j == 0 else None)
         ax.set_title(f"t = {k * 0.25:.2f} s ({r.branch})", fontsize=9)
-    axes[0][0].legend(loc="lower left", fontsize=7)
+    axes[0][-1].legend(loc="lower right", fontsize=7)
     fig.suptitle("SICNav-p: robot (orange), humans, MPC plan (blue), ORCA predictions (green)",
                  fontsize=10)
     fig.tight_layout()
