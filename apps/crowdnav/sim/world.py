@@ -19,7 +19,7 @@ from crowdnav.sim.config import SimConfig
 from crowdnav.sim.errors import ActionError
 from crowdnav.sim.geometry import move_with_walls
 from crowdnav.sim.humans import HumanContext, HumanModel, make_human_model
-from crowdnav.sim.humans.goals import advance_waypoints, preferred_velocities
+from crowdnav.sim.humans.goals import advance_waypoints, door_gates, preferred_velocities
 from crowdnav.sim.scenario import Scenario
 
 
@@ -85,6 +85,9 @@ class World:
             config.human_model, config.orca if config.human_model == "orca" else config.sfm
         )
         self.humans.reset(scenario.obstacles, scenario.obstacle_kinds)
+        self.waypoint_gates = door_gates(
+            scenario.human_waypoints, scenario.obstacles, scenario.obstacle_kinds
+        )
         n = scenario.n_humans
         pose = np.array([*scenario.robot_start, wrap_angle(scenario.robot_heading)])
         self.state = WorldState(
@@ -106,8 +109,9 @@ class World:
     def _update_progress(self) -> None:
         s, sc = self.state, self.scenario
         s.waypoint_index = advance_waypoints(
-            s.human_positions, sc.human_waypoints, s.waypoint_index, sc.waypoint_radius
-        )
+            s.human_positions, sc.human_waypoints, s.waypoint_index, sc.waypoint_radius,
+            goals=sc.human_goals, gates=self.waypoint_gates,
+        )  # fmt: skip
         done = s.waypoint_index >= np.array([w.shape[0] for w in sc.human_waypoints], dtype=int)
         near = np.linalg.norm(s.human_positions - sc.human_goals, axis=1)
         s.human_arrived |= done & (near < self.config.human_goal_tolerance)
@@ -125,7 +129,7 @@ class World:
         s, sc, cfg = self.state, self.scenario, self.config
         pref = preferred_velocities(
             s.human_positions, sc.human_goals, sc.human_waypoints, s.waypoint_index,
-            sc.human_speeds, cfg.dt, cfg.human_goal_tolerance,
+            sc.human_speeds, cfg.dt, cfg.human_goal_tolerance, sc.waypoint_radius,
         )  # fmt: skip
         return HumanContext(
             positions=s.human_positions,

@@ -20,7 +20,15 @@ SLOW_SCENES = 100
 FLOAT32_DEPTH_SLACK = 0.005
 """RVO2 computes in float32: trajectories drift apart slowly, so allow 5 mm on depths."""
 MIN_ORCA_REACH = 0.85
-MIN_SFM_REACH = 0.5
+SFM_REACH_MARGIN = 0.03
+"""SFM arrivals swing by a few humans per 100 scenes under round-off-sized changes (the door is
+a knife edge for SFM), so the bounds sit this far below the measured rates."""
+SFM_MEASURED_REACH = {(3, FAST_SCENES): 0.813, (5, FAST_SCENES): 0.720,
+                      (3, SLOW_SCENES): 0.777, (5, SLOW_SCENES): 0.662}  # fmt: skip
+"""Share of SFM humans at their goal within 90 s on validation scenes 0..count-1, the robot
+driving to its goal and waiting there (`physics_runs.run_humans`), measured with the paper
+simulator's door rule (`crowdnav.sim.humans.goals`). Why the rest do not arrive: see
+docs/simulator.md, "Measured behaviour"."""
 FREE_STEPS = 8
 """Steps (2 s) in which a human 5 m from the robot has nothing to react to."""
 
@@ -71,13 +79,13 @@ def _sfm(n, count):
     stats = _summary([run_humans(s, SFMHumans()) for s in _scenes(n, count)])
     log.info("N=%d SFM %s", n, stats)
     assert stats["min_wall_clearance"] >= -1e-9
-    assert stats["reach_rate"] >= MIN_SFM_REACH
+    assert stats["reach_rate"] >= SFM_MEASURED_REACH[n, count] - SFM_REACH_MARGIN
     return stats
 
 
 @pytest.mark.parametrize("n", [3, 5])
 def test_sfm_humans_respect_walls_and_mostly_arrive(n):
-    _sfm(n, FAST_SCENES // 2)
+    _sfm(n, FAST_SCENES)
 
 
 @pytest.mark.slow

@@ -1,4 +1,17 @@
-"""Where each human heads: waypoints (the door centre) in order, then its goal, where it stops."""
+"""Where each human heads: waypoints (the door centre) in order, then its goal, where it stops.
+
+Two kinds of waypoint:
+
+- A **door waypoint** lies on the line of a "door" segment (the door centre of the doorway
+  corridor). It is the paper simulator's rule (CrowdNav+ ``Human.get_g_xy``), re-evaluated every
+  step: while the human is still on the far side of the door line from its next target, it
+  heads for the door centre unless it is within `waypoint_radius` of it, when it heads for the
+  next target; while it is on the target's side of the door line the waypoint is passed. So a
+  human that is pushed back out of the 0.5 m circle before it is through the door, or back
+  through the door (by the robot), heads for the door centre again instead of pressing on
+  towards a goal behind a door panel.
+- Any other waypoint is passed (for good) once the human comes within `waypoint_radius` of it.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +19,37 @@ import numpy as np
 
 DEFAULT_GOAL_TOLERANCE = 0.1
 """A human within this distance (m) of its goal has arrived: it stops (and stays visible)."""
+DOOR_LINE_TOLERANCE = 1e-9
+"""A waypoint this close (m) to the line of a door segment is a door waypoint."""
+
+
+def door_gates(
+    waypoints: tuple[np.ndarray, ...], segments: np.ndarray, segment_kinds: tuple[str, ...]
+) -> tuple[np.ndarray, ...]:
+    """Per human, one unit normal (k_i, 2) per waypoint: the normal of the door line the waypoint
+    lies on, or (0, 0) for a waypoint that is not on the line of any "door" segment."""
+    doors = [
+        np.asarray(segments[k], dtype=np.float64)
+        for k, kind in enumerate(segment_kinds)
+        if kind == "door"
+    ]
+    gates = []
+    for points in waypoints:
+        normals = np.zeros((points.shape[0], 2))
+        for j, point in enumerate(points):
+            for a, b in doors:
+                tangent = (b - a) / np.linalg.norm(b - a)
+                normal = np.array([-tangent[1], tangent[0]])
+                if abs(float((point - a) @ normal)) <= DOOR_LINE_TOLERANCE:
+                    normals[j] = normal
+                    break
+        gates.append(normals)
+    return tuple(gates)
+
+
+def _next_target(i: int, k: int, goals: np.ndarray, waypoints: tuple[np.ndarray, ...]):
+    points = waypoints[i]
+    return points[k + 1] if k + 1 < points.shape[0] else goals[i]
 
 
 def advance_waypoints(
@@ -13,15 +57,50 @@ def advance_waypoints(
     waypoints: tuple[np.ndarray, ...],
     waypoint_index: np.ndarray,
     waypoint_radius: float,
+    *,
+    goals: np.ndarray | None = None,
+    gates: tuple[np.ndarray, ...] | None = None,
 ) -> np.ndarray:
-    """Waypoint indices (n,) after skipping every waypoint the human is within reach of."""
+    """Waypoint indices (n,) after skipping every waypoint the human has passed.
+
+    Without `gates` (or for a zero gate normal) a waypoint is passed within `waypoint_radius`;
+    a door waypoint (gate normal n, from `door_gates`; needs `goals`) is passed while the human
+    is on the side of the door line where its next target lies, so the index steps back over
+    door waypoints the human has been pushed back through.
+    """
+    if gates is not None and goals is None:
+        raise ValueError("advance_waypoints: gates need the humans' goals")
     index = waypoint_index.copy()
     for i, points in enumerate(waypoints):
-        while index[i] < points.shape[0] and (
-            np.linalg.norm(positions[i] - points[index[i]]) < waypoint_radius
-        ):
+        if gates is not None:
+            # a human pushed back through a door (e.g. by the robot) has to pass it again
+            while index[i] > 0 and _is_door(gates[i][index[i] - 1]) and not _through_door(
+                positions[i], points[index[i] - 1], gates[i][index[i] - 1],
+                _next_target(i, int(index[i]) - 1, goals, waypoints),
+            ):  # fmt: skip
+                index[i] -= 1
+        while index[i] < points.shape[0]:
+            k = int(index[i])
+            if gates is not None and _is_door(gates[i][k]):
+                target = _next_target(i, k, goals, waypoints)
+                passed = _through_door(positions[i], points[k], gates[i][k], target)
+            else:
+                passed = bool(np.linalg.norm(positions[i] - points[k]) < waypoint_radius)
+            if not passed:
+                break
             index[i] += 1
     return index
+
+
+def _is_door(normal: np.ndarray) -> bool:
+    return bool(normal[0] != 0.0 or normal[1] != 0.0)
+
+
+def _through_door(
+    position: np.ndarray, door: np.ndarray, normal: np.ndarray, target: np.ndarray
+) -> bool:
+    """The human is on the target's side of the door line (or on the line)."""
+    return float((position - door) @ normal) * float((target - door) @ normal) >= 0.0
 
 
 def preferred_velocities(
@@ -32,14 +111,27 @@ def preferred_velocities(
     speeds: np.ndarray,
     dt: float,
     goal_tolerance: float = DEFAULT_GOAL_TOLERANCE,
+    waypoint_radius: float | None = None,
 ) -> np.ndarray:
     """Preferred velocities (n, 2): full speed towards the current waypoint; towards the goal
-    at most the speed that lands on it in one step; zero within `goal_tolerance` of the goal."""
+    at most the speed that lands on it in one step; zero within `goal_tolerance` of the goal.
+
+    With `waypoint_radius`, a human within that distance of its current (not yet passed)
+    waypoint heads for the next target instead (the door rule; see the module docstring).
+    """
     n = positions.shape[0]
     pref = np.zeros((n, 2), dtype=np.float64)
     for i in range(n):
-        at_waypoint = waypoint_index[i] < waypoints[i].shape[0]
-        target = waypoints[i][waypoint_index[i]] if at_waypoint else goals[i]
+        k = int(waypoint_index[i])
+        points = waypoints[i]
+        while (
+            waypoint_radius is not None
+            and k < points.shape[0]
+            and np.hypot(*(points[k] - positions[i])) < waypoint_radius
+        ):
+            k += 1
+        at_waypoint = k < points.shape[0]
+        target = points[k] if at_waypoint else goals[i]
         offset = target - positions[i]
         dist = float(np.hypot(offset[0], offset[1]))
         if at_waypoint:
