@@ -14,6 +14,9 @@ CONTACT_EPS = 1e-9
 """Distance (m) below which an agent counts as touching a wall."""
 MAX_SLIDE_ITERATIONS = 3
 """How many contacts one move may slide along before it stops."""
+FREE_MOVE_MARGIN = 1e-6
+"""A move whose length is this much (m) shorter than the agent's clearance to a segment cannot
+touch that segment: the exact contact test is skipped for it (same result, much cheaper)."""
 
 
 def point_segment_closest(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
@@ -26,6 +29,19 @@ def point_segment_closest(points: np.ndarray, segments: np.ndarray) -> np.ndarra
     rel = points[:, None, :] - a[None, :, :]  # (n, m, 2)
     u = np.clip(np.einsum("nmd,md->nm", rel, ab) / denom[None, :], 0.0, 1.0)
     return a[None, :, :] + u[..., None] * ab[None, :, :]
+
+
+def free_moves(
+    points: np.ndarray, displacements: np.ndarray, radii: np.ndarray, segments: np.ndarray
+) -> np.ndarray:
+    """Which of n circles (n,) cannot touch any segment while moving by their displacements:
+    for them `move_with_walls` returns ``point + displacement`` without contacts."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if segments.shape[0] == 0:
+        return np.ones(points.shape[0], dtype=bool)
+    lengths = np.hypot(displacements[:, 0], displacements[:, 1])
+    clearance = point_segment_distance(points, segments).min(axis=1)
+    return clearance > np.asarray(radii) + lengths + FREE_MOVE_MARGIN
 
 
 def point_segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
@@ -83,7 +99,9 @@ def earliest_contact(
     Returns (t, k) with k the segment index, or (1.0, -1) when the move is free.
     """
     best_t, best_k = math.inf, -1
-    for k in range(segments.shape[0]):
+    reach = radius + math.hypot(displacement[0], displacement[1]) + FREE_MOVE_MARGIN
+    near = np.flatnonzero(point_segment_distance(p0, segments)[0] <= reach)
+    for k in near.tolist():  # the others are out of reach of this move
         t = _earliest_contact_one(p0, displacement, radius, segments[k, 0], segments[k, 1])
         if t < best_t:
             best_t, best_k = t, k
@@ -137,6 +155,9 @@ def move_with_walls(
     remaining = np.asarray(displacement, dtype=np.float64).copy()
     if segments.shape[0] == 0:
         return WallMove(p + remaining, ())
+    length = math.hypot(remaining[0], remaining[1])
+    if point_segment_distance(p, segments).min() > radius + length + FREE_MOVE_MARGIN:
+        return WallMove(p + remaining, ())  # out of reach of every segment: a free move
     contacts: list[int] = []
     for _ in range(MAX_SLIDE_ITERATIONS):
         t, k = earliest_contact(p, remaining, radius, segments)

@@ -17,7 +17,7 @@ import numpy as np
 from crowdnav.robot import ClipResult, clip_holonomic, clip_to_limits, step_unicycle, wrap_angle
 from crowdnav.sim.config import SimConfig
 from crowdnav.sim.errors import ActionError
-from crowdnav.sim.geometry import move_with_walls
+from crowdnav.sim.geometry import free_moves, move_with_walls
 from crowdnav.sim.humans import HumanContext, HumanModel, make_human_model
 from crowdnav.sim.humans.goals import advance_waypoints, door_gates, preferred_velocities
 from crowdnav.sim.scenario import Scenario
@@ -176,10 +176,12 @@ class World:
             s.robot_command = s.robot_velocity.copy()
         # humans
         human_contacts: dict[int, tuple[int, ...]] = {}
-        positions = s.human_positions.copy()
-        for i in range(sc.n_humans):
+        moves = dt * new_human_vel
+        free = free_moves(s.human_positions, moves, sc.human_radii, sc.obstacles)
+        positions = s.human_positions + moves  # exact for the free moves
+        for i in np.flatnonzero(~free).tolist():  # only humans that may touch a wall
             hm = move_with_walls(
-                positions[i], dt * new_human_vel[i], float(sc.human_radii[i]), sc.obstacles,
+                s.human_positions[i], moves[i], float(sc.human_radii[i]), sc.obstacles,
                 slide=True,
             )  # fmt: skip
             if hm.cut:

@@ -69,3 +69,29 @@ def test_random_moves_never_penetrate():
             assert point_segment_distance(q, segs).min() >= 0.3 - 1e-12
             # never further than the requested move
             assert np.linalg.norm(q - p) <= np.linalg.norm(d) + 1e-12
+
+
+def test_free_move_shortcuts_change_nothing(monkeypatch):
+    """Skipping segments out of reach (and whole free moves) gives bit-for-bit the exact result."""
+    from crowdnav.sim import geometry
+    from crowdnav.sim.geometry import free_moves, move_with_walls
+    from crowdnav.sim.scenarios import doorway_walls
+
+    segments, _ = doorway_walls()
+    rng = np.random.default_rng(3)
+    points = np.column_stack([rng.uniform(-0.7, 0.7, 400), rng.uniform(-1.0, 1.0, 400)])
+    keep = point_segment_distance(points, segments).min(axis=1) >= 0.3
+    points = points[keep]
+    moves = rng.uniform(-0.4, 0.4, points.shape)
+    free = free_moves(points, moves, np.full(len(points), 0.3), segments)
+    assert 0 < free.sum() < len(points)
+    pairs = list(zip(points, moves, strict=True))
+    fast = [move_with_walls(p, d, 0.3, segments, slide=True) for p, d in pairs]
+    monkeypatch.setattr(geometry, "FREE_MOVE_MARGIN", 1e9)  # every segment in reach
+    exact = [move_with_walls(p, d, 0.3, segments, slide=True) for p, d in pairs]
+    for f, e, is_free, p, d in zip(fast, exact, free, points, moves, strict=True):
+        np.testing.assert_array_equal(f.position, e.position)
+        assert f.contacts == e.contacts
+        if is_free:
+            np.testing.assert_array_equal(f.position, p + d)
+            assert not f.contacts
