@@ -174,19 +174,20 @@ class CrowdNavEnv(gym.Env):
         events = world.step(action)
         self.recorder.record_step(events.clip.applied, **self._pending)
         self._pending = {}
-        terminated = world.robot_at_goal()
+        after = world.robot_goal_distance()
+        terminated = after < self.config.robot_radius  # = world.robot_at_goal()
         truncated = not terminated and world.state.step >= self.config.max_steps
         self._done = terminated or truncated
         collision = world.robot_in_collision()
         rp = self.config.reward
         reward = (
-            rp.progress_weight * (before - world.robot_goal_distance())
+            rp.progress_weight * (before - after)
             - rp.collision_penalty * float(collision)
             + rp.success_reward * float(terminated)
         )
         if events.clip.clipped:
             logger.debug("action %s clipped (%s)", events.clip.requested, events.clip.reasons)
-        info = self._info(events, collision)
+        info = self._info(events, collision, after)
         return self._observation(), float(reward), terminated, truncated, info
 
     # --- extras ------------------------------------------------------------------------------
@@ -236,16 +237,20 @@ class CrowdNavEnv(gym.Env):
             "time": np.array([world.time]),
         }
 
-    def _info(self, events: Any, collision: bool | None) -> dict[str, Any]:
+    def _info(
+        self, events: Any, collision: bool | None, distance: float | None = None
+    ) -> dict[str, Any]:
         world = self.world
         assert world is not None
         s, sc = world.state, world.scenario
+        if distance is None:
+            distance = world.robot_goal_distance()
         info: dict[str, Any] = {
             "scenario": self._scenario_index,
             "scenario_name": sc.name,
             "time": world.time,
-            "success": world.robot_at_goal(),
-            "distance_to_goal": world.robot_goal_distance(),
+            "success": distance < self.config.robot_radius,
+            "distance_to_goal": distance,
             "collision": bool(collision) if collision is not None else False,
             # privileged: never in the observation
             "human_goals": sc.human_goals.copy(),

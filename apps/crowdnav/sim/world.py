@@ -85,6 +85,7 @@ class World:
             config.human_model, config.orca if config.human_model == "orca" else config.sfm
         )
         self.humans.reset(scenario.obstacles, scenario.obstacle_kinds)
+        self._waypoint_counts = np.array([w.shape[0] for w in scenario.human_waypoints], dtype=int)
         self.waypoint_gates = door_gates(
             scenario.human_waypoints, scenario.obstacles, scenario.obstacle_kinds
         )
@@ -112,7 +113,7 @@ class World:
             s.human_positions, sc.human_waypoints, s.waypoint_index, sc.waypoint_radius,
             goals=sc.human_goals, gates=self.waypoint_gates,
         )  # fmt: skip
-        done = s.waypoint_index >= np.array([w.shape[0] for w in sc.human_waypoints], dtype=int)
+        done = s.waypoint_index >= self._waypoint_counts
         near = np.linalg.norm(s.human_positions - sc.human_goals, axis=1)
         s.human_arrived |= done & (near < self.config.human_goal_tolerance)
 
