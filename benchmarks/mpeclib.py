@@ -11,7 +11,8 @@ progress goes to stderr.
 
 A strategy entry is a strategy name, optionally followed by `/key=value` options that go to
 `strategy_options` (or to `nlp_options` with an `nlp.` prefix, to the `MPCCSolver` constructor
-with `solver.`, to `MPCCSolver.solve` with `solve.`, e.g. `solve.multistart=4`),
+with `solver.`, to `MPCCSolver.solve` with `solve.`, e.g. `solve.multistart=4`;
+`solve.portfolio=fischer_burmeister+penalty` names further strategies to try),
 e.g. `scholtes/polish=false` or `penalty/mode=elastic`. An entry may also carry a label:
 `plain=scholtes/polish=false/solver.warm_ipopt=false`.
 
@@ -154,6 +155,8 @@ def parse_spec(entry: str) -> dict[str, Any]:
         key, _, value = part.partition("=")
         if key.startswith("nlp."):
             spec["nlp_options"][key[4:]] = _literal(value)
+        elif key == "solve.portfolio":  # strategies joined by "+": solve.portfolio=a+b
+            spec["solve_options"]["portfolio"] = [v for v in value.split("+") if v]
         elif key.startswith("solve."):
             spec["solve_options"][key[6:]] = _literal(value)
         elif key.startswith("solver."):

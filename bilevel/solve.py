@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -199,6 +200,7 @@ class MPCCSolver:
         cm = self.canonical
         self._pairs = ca.Function("pairs", [cm.z, cm.p], [cm.G, cm.H])
         self._polish_solver: ca.Function | None = None
+        self._portfolio: dict[str, MPCCSolver] = {}
         self.build_time_s = time.perf_counter() - t0
 
     # --- helpers ----------------------------------------------------------------------------
@@ -264,8 +266,13 @@ class MPCCSolver:
         multistart: int = 0,
         seed: int = 0,
         time_limit: float | None = None,
+        portfolio: Sequence[str] = (),
     ) -> MPCCResult:
         """Walk the homotopy; with `multistart` > 0 also try that many seeded random starts.
+
+        `portfolio` names further strategies (e.g. `("fischer_burmeister", "penalty")`) that are
+        each run once from the same start after this solver's own runs; their solvers are built
+        on first use and kept. The best result over everything tried wins (same order as below).
 
         Multistart (IPOPT): start 1 is w0 again with the other warm profile ("warm_all" when the
         solver's profile is "warm", else "warm"), start 2 is w0 with the "default" profile (for
@@ -297,8 +304,23 @@ class MPCCSolver:
                 cand = self._solve_once(p, start, None, None, None, deadline, profile)
                 if _better(cand, best):
                     best = cand
-            best.wall_time_s = time.perf_counter() - t_start
+        for name in portfolio:
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+            cand = self._portfolio_solver(name)._solve_once(p, w0, None, None, None, deadline)
+            if _better(cand, best):
+                best = cand
+        best.wall_time_s = time.perf_counter() - t_start
         return best
+
+    def _portfolio_solver(self, name: str) -> MPCCSolver:
+        """A solver for another strategy on the same MPCC and backend, built once."""
+        if name not in self._portfolio:
+            self._portfolio[name] = MPCCSolver(
+                self.mpcc, name, self.backend, None, self._nlp_options, self.feas_tol,
+                ipopt_profile=self.ipopt_profile, polish_rounds=self.polish_rounds,
+            )  # fmt: skip
+        return self._portfolio[name]
 
     def _solve_once(self, p, w0, warm, lam_x0, lam_g0, deadline=None, profile=None) -> MPCCResult:
         t_start = time.perf_counter()

@@ -167,3 +167,20 @@ def test_initial_guess_accepts_vector_symbols_and_names():
         prob.initial_guess({"nope": 1.0})
     with pytest.raises(bl.DeclarationError, match="not a decision variable"):
         prob.initial_guess([(t, [0.0, 0.0])])  # a parameter, not a variable
+
+
+def test_portfolio_keeps_the_best_strategy_result():
+    # 0 <= z0 _|_ z1 >= 0, min (z0 - 1)^2 + (z1 - 1)^2 + 0.5 z0 from w0 = (1, 0): scholtes finds
+    # (0, 1) with f = 1, direct stops at the other local minimum (0.75, 0) with f = 1.4375;
+    # the portfolio must keep the better one and say which strategy produced it
+    z = ca.SX.sym("z", 2)
+    m = bl.MPCC(
+        w=z, f=(z[0] - 1) ** 2 + (z[1] - 1) ** 2 + 0.5 * z[0], G=z[0], H=z[1], w0=[1.0, 0.0]
+    )
+    assert bl.MPCCSolver(m, "direct").solve().objective == pytest.approx(1.4375, abs=1e-6)
+    solver = bl.MPCCSolver(m, "direct")
+    best = solver.solve(portfolio=["scholtes"])
+    assert best.success
+    assert best.objective == pytest.approx(1.0, abs=1e-6)
+    assert best.strategy == "scholtes"
+    assert set(solver._portfolio) == {"scholtes"}
