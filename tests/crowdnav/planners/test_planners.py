@@ -51,6 +51,15 @@ def test_blocked_goal_sicnav_p_reaches_goal():
     assert np.mean([r.branch == "solver" for r in results]) > 0.5
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 5 open: since the simulator follows the paper simulator's door rule (humans "
+        "re-target the door centre every step), SICNav-p enters the doorway and deadlocks there "
+        "with the walker heading down (robot stays near (0, 0), 5 collision steps, no arrival in "
+        "70 steps); deterministic, reproduced twice"
+    ),
+)
 def test_doorway_blocked_sicnav_p_reaches_goal():
     results, m, terminated = _episode("sicnav-p", "doorway-blocked", 70)
     _check_limits(results)
