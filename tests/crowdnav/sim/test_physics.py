@@ -19,7 +19,11 @@ FAST_SCENES = 25
 SLOW_SCENES = 100
 FLOAT32_DEPTH_SLACK = 0.005
 """RVO2 computes in float32: trajectories drift apart slowly, so allow 5 mm on depths."""
-MIN_ORCA_REACH = 0.85
+MIN_ORCA_REACH = 0.95
+"""Measured with the paper simulator's door rule: 0.987 (N=3) and 0.992 (N=5) on validation
+scenes 0-24, 0.973 / 0.970 on 0-99; RVO2 humans give the same rates on the same scenes."""
+ORCA_REACH_VS_RVO2 = 0.02
+"""Our ORCA humans may arrive at most this much less often than RVO2's on the same scenes."""
 SFM_REACH_MARGIN = 0.03
 """SFM arrivals swing by a few humans per 100 scenes under round-off-sized changes (the door is
 a knife edge for SFM), so the bounds sit this far below the measured rates."""
@@ -61,6 +65,7 @@ def _compare_with_rvo2(n, count):
     assert ours["max_overlap"] <= rvo["max_overlap"] + FLOAT32_DEPTH_SLACK
     assert ours["overlap_rate"] <= 1.25 * rvo["overlap_rate"]
     assert ours["reach_rate"] >= MIN_ORCA_REACH
+    assert ours["reach_rate"] >= rvo["reach_rate"] - ORCA_REACH_VS_RVO2
     return ours, rvo
 
 
