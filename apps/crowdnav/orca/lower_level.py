@@ -7,6 +7,7 @@ symbolic geometry. The library derives the KKT system; nothing here writes it by
 Parameter layout (see :func:`orca_parameters`)::
 
     p = [p_self (2), v_self (2), v_pref (2), p_nb (2k), v_nb (2k), segments (4s)]
+        (+ [v_max (1)] at the end with ``max_speed_parameter=True``)
 
 Inequalities ``g <= 0``, in this order: ``k`` agent rows ``rho_j - n_j^T v - xi``, ``s``
 segment rows ``rho - n^T v`` (vacuous ``-1`` where RVO2 adds no line), the speed row
@@ -37,9 +38,15 @@ def orca_lower_level(
     max_speed: float = 1.0,
     slack_penalty: float = DEFAULT_SLACK_PENALTY,
     name: str = "orca",
+    max_speed_parameter: bool = False,
 ):
     """The relaxed-ORCA lower level of one agent with ``n_neighbours`` agents and
-    ``n_segments`` segment obstacles (a ``bilevel.ConvexLowerLevel``)."""
+    ``n_segments`` segment obstacles (a ``bilevel.ConvexLowerLevel``).
+
+    With ``max_speed_parameter=True`` the agent's maximum speed is the last parameter instead of
+    the constant ``max_speed`` (which then only bounds the obstacle rows' look-ahead), so one
+    built problem serves humans of any speed; the speed row stays convex in y.
+    """
     import bilevel as bl
 
     k, s = int(n_neighbours), int(n_segments)
@@ -54,7 +61,7 @@ def orca_lower_level(
         raise ValueError(f"radii must be non-negative, got radius={radius}, "
                          f"neighbour_radii={radii.tolist()}")
     y = ca.SX.sym(f"{name}_y", 3)
-    p = ca.SX.sym(f"{name}_p", 6 + 4 * k + 4 * s)
+    p = ca.SX.sym(f"{name}_p", 6 + 4 * k + 4 * s + int(bool(max_speed_parameter)))
     v, xi = y[0:2], y[2]
     p_self, v_self, v_pref = p[0:2], p[2:4], p[4:6]
     rows: list[ca.SX] = []
@@ -72,7 +79,8 @@ def orca_lower_level(
                                                     seg[0:2], seg[2:4], max_speed)
         rows.append(rho - ca.dot(n, v))
         names.append(f"segment_{i}")
-    rows += [ca.sumsqr(v) - max_speed**2, -xi]
+    v_max = p[-1] if max_speed_parameter else max_speed
+    rows += [ca.sumsqr(v) - v_max**2, -xi]
     names += ["speed", "slack"]
     return bl.ConvexLowerLevel(
         variables=y,
@@ -85,15 +93,21 @@ def orca_lower_level(
 
 
 def orca_parameters(p_self, v_self, v_pref, p_neighbours, v_neighbours,
-                    segments: Sequence[np.ndarray] = ()) -> np.ndarray:
+                    segments: Sequence[np.ndarray] = (),
+                    max_speed: float | None = None) -> np.ndarray:
     """Pack one agent's state into the parameter vector of :func:`orca_lower_level`.
 
     Shapes: p_self, v_self, v_pref (2,); p_neighbours, v_neighbours (k, 2); segments a list
-    of (2, 2) endpoint arrays.
+    of (2, 2) endpoint arrays; ``max_speed`` only for a model built with
+    ``max_speed_parameter=True``.
     """
     parts = [np.ravel(p_self), np.ravel(v_self), np.ravel(v_pref),
              np.ravel(p_neighbours), np.ravel(v_neighbours)]
     parts += [np.ravel(np.asarray(seg, dtype=float).reshape(2, 2)) for seg in segments]
+    if max_speed is not None:
+        if not np.isfinite(max_speed) or max_speed <= 0:
+            raise ValueError(f"max_speed must be a finite positive number, got {max_speed!r}")
+        parts.append(np.array([float(max_speed)]))
     return np.concatenate([np.asarray(x, dtype=float) for x in parts])
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+import pytest
 from crowdnav.orca import RelaxedRows, orca_parameters, relaxed_velocities
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -75,3 +76,31 @@ def test_library_kkt_solution_equals_numeric_relaxed_argmin(seed, k, with_segmen
     cert = bl.certify_lower_level(ll, y, p)
     assert cert.ok(1e-6), cert
     assert cert.distance <= 1e-5
+
+
+def test_max_speed_as_parameter_serves_every_speed_with_one_model() -> None:
+    # one built model; for each speed the library's independent argmin at the packed parameters
+    # equals the numeric relaxed-ORCA answer computed with that max speed
+    k = 2
+    ll = bl.registry.create("orca", n_neighbours=k, radius=RADIUS, neighbour_radii=RADIUS,
+                            max_speed=VMAX, max_speed_parameter=True, **KW)
+    assert ll.n_p == 6 + 4 * k + 1 and ll.convexity.convex
+    rng = np.random.default_rng(7)
+    pos = np.array([[0.0, 0.0], [1.2, 0.2], [-0.3, 1.1]])
+    vel = rng.uniform(-0.5, 0.5, (3, 2))
+    pref = np.array([[1.5, 0.3], [-1.0, 0.0], [0.0, -1.0]])
+    speeds_seen = []
+    for v_max in (0.5, 0.9, 1.4):
+        sol = relaxed_velocities(pos, vel, pref, RADIUS, v_max, [], neighbor_dist=100.0,
+                                 max_neighbors=k, **KW)
+        order = [j - 1 for j in sol.lines.neighbours[0, :k]]
+        p = orca_parameters(pos[0], vel[0], pref[0], pos[1:][order], vel[1:][order], [],
+                            max_speed=v_max)
+        y = np.array([*sol.velocities[0], sol.slacks[0]])
+        cert = bl.certify_lower_level(ll, y, p)
+        assert cert.ok(1e-6) and cert.distance <= 1e-5, cert
+        speeds_seen.append(float(np.linalg.norm(sol.velocities[0])))
+    assert speeds_seen[0] <= 0.5 + 1e-9  # the speed row really uses the parameter
+    assert speeds_seen[0] < speeds_seen[-1]
+    with pytest.raises(ValueError, match="max_speed must be a finite positive number"):
+        orca_parameters(pos[0], vel[0], pref[0], pos[1:], vel[1:], [], max_speed=-1.0)
