@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import DeclarationError
+from .kernels import KernelRows, check_kernel_function
 from .kkt import KKTSystem, derive_kkt
 from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC
@@ -90,6 +91,7 @@ class BilevelProblem:
         self.lower_levels: list[LowerLevelHandle] = []
         self._kkt_cache: dict[int, KKTSystem] = {}
         self._named: dict[str, ca.SX] = {}  # variables declared with `variable(name, ...)`
+        self._kernels: list[KernelRows] = []
         if upper_variables is not None:
             x = as_symbol_vector(upper_variables, f"{name}: upper_variables")
             self._add_variable_symbols(x, lbx, ubx, x0)
@@ -158,6 +160,36 @@ class BilevelProblem:
         """Upper-level equality expr == value."""
         self.subject_to(expr, value, value, name)
 
+    def kernel(self, fun: ca.Function, arguments: Sequence[ExprLike], name: str) -> list[ca.SX]:
+        """Evaluate ``fun`` at each argument column as lifted variables (see
+        `bilevel.kernels`): returns ``z_k`` (n_o-vectors) with rows ``z_k = fun(a_k)``.
+
+        Each argument entry must be one decision variable (times a constant) or an expression
+        of parameters only; lift anything else to a variable first. Solvers that know kernels
+        differentiate ``fun`` once for all k instead of expanding every copy.
+        """
+        check_kernel_function(fun, name)
+        n_a, n_o = int(fun.nnz_in(0)), int(fun.nnz_out(0))
+        cols = [as_expression_vector(a, f"{self.name}: kernel {name!r} argument") for a in
+                arguments]
+        for k, a in enumerate(cols):
+            if a.numel() != n_a:
+                raise DeclarationError(
+                    f"{self.name}: kernel {name!r} argument {k} has {a.numel()} entries, "
+                    f"{fun.name()} takes {n_a}"
+                )
+        if not cols:
+            raise DeclarationError(f"{self.name}: kernel {name!r} needs at least one argument")
+        if name in self._named or any(k.name == name for k in self._kernels):
+            raise DeclarationError(f"{self.name}: the name {name!r} is taken")
+        z = self.variable(name, n_o * len(cols))
+        row = sum(int(c.numel()) for c in self._cons)
+        out = int(self.x.numel()) - n_o * len(cols)
+        rows = [z[k * n_o:(k + 1) * n_o] - fun(a) for k, a in enumerate(cols)]
+        self.equal(ca.vertcat(*rows), name=name)
+        self._kernels.append(KernelRows(name, fun, ca.horzcat(*cols), out, row))
+        return [z[k * n_o:(k + 1) * n_o] for k in range(len(cols))]
+
     def add_lower_level(
         self,
         lower_level: ConvexLowerLevel,
@@ -212,6 +244,11 @@ class BilevelProblem:
     @property
     def p0(self) -> np.ndarray:
         return np.concatenate(self._p0) if self._p0 else np.zeros(0)
+
+    @property
+    def kernels(self) -> list[KernelRows]:
+        """The kernels declared with `kernel`, in order."""
+        return list(self._kernels)
 
     def decision_vector(self) -> ca.SX:
         """w = [x; y_1; lam_1; nu_1; ...; y_K; lam_K; nu_K]."""
@@ -303,6 +340,7 @@ class BilevelProblem:
             w0=self.initial_guess(),
             p0=self.p0,
             name=self.name,
+            meta={"kernels": list(self._kernels)} if self._kernels else {},
         )
 
     def __repr__(self) -> str:

@@ -80,8 +80,17 @@ def build_nlp_solver(
     backend: str = "ipopt",
     options: dict[str, Any] | None = None,
     name: str = "bilevel_nlp",
+    *,
+    kernels: list | None = None,
+    compile_kernels: bool = False,
+    kernel_cache: str | None = None,
 ) -> ca.Function:
-    """A CasADi nlpsol for `nlp` with backend defaults overridden by `options`."""
+    """A CasADi nlpsol for `nlp` with backend defaults overridden by `options`.
+
+    With `kernels` (``mpcc.meta["kernels"]``, see `bilevel.kernels`) and IPOPT, the constraint
+    Jacobian and Lagrangian Hessian are assembled per kernel instead of by flat expansion;
+    `compile_kernels` compiles the kernels' derivatives to C (cached under `kernel_cache`).
+    """
     if backend not in NLP_BACKENDS:
         raise UnknownStrategyError(
             f"unknown NLP backend {backend!r}; available: {list(NLP_BACKENDS)}"
@@ -98,6 +107,12 @@ def build_nlp_solver(
             opts[key] = {**opts[key], **value}
         else:
             opts[key] = value
+    if kernels and backend == "ipopt":
+        from .kernels import structured_derivatives
+
+        st = structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, kernels,
+                                    compile=compile_kernels, cache_dir=kernel_cache, name=name)
+        return ca.nlpsol(name, backend, st.problem, {**opts, **st.options()})
     problem = {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}
     return ca.nlpsol(name, backend, problem, opts)
 

@@ -18,6 +18,7 @@ neighbour selection), so pass exactly the neighbours the numeric ORCA would use.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -92,6 +93,70 @@ def orca_lower_level(
     )
 
 
+def orca_rows_lower_level(
+    n_agent_rows: int,
+    n_segment_rows: int = 0,
+    *,
+    slack_penalty: float = DEFAULT_SLACK_PENALTY,
+    name: str = "orca_rows",
+):
+    """The relaxed-ORCA lower level with its half-planes as parameters (model "orca_rows").
+
+    ``y = (v_x, v_y, xi)``; ``p = [v_pref (2), (n (2), rho) per agent row, (n (2), rho) per
+    segment row, v_max]``. Same rows, order and objective as :func:`orca_lower_level`, but the
+    geometry ``(n, rho) = f(state)`` lives in the upper level (e.g. as `bilevel` kernels, see
+    :func:`agent_row_kernel`), so the lower level's KKT system is polynomial and tiny.
+    """
+    import bilevel as bl
+
+    k, s = int(n_agent_rows), int(n_segment_rows)
+    if k < 0 or s < 0:
+        raise ValueError(f"n_agent_rows and n_segment_rows must be >= 0, got {k} and {s}")
+    if not np.isfinite(slack_penalty) or slack_penalty <= 0:
+        raise ValueError(f"slack_penalty must be a finite positive number, got {slack_penalty!r}")
+    y = ca.SX.sym(f"{name}_y", 3)
+    p = ca.SX.sym(f"{name}_p", 2 + 3 * (k + s) + 1)
+    v, xi = y[0:2], y[2]
+    rows, names = [], []
+    for r in range(k + s):
+        n, rho = p[2 + 3 * r: 4 + 3 * r], p[4 + 3 * r]
+        rows.append(rho - ca.dot(n, v) - (xi if r < k else 0))
+        names.append(f"agent_{r}" if r < k else f"segment_{r - k}")
+    rows += [ca.sumsqr(v) - p[-1] ** 2, -xi]
+    names += ["speed", "slack"]
+    return bl.ConvexLowerLevel(
+        variables=y,
+        parameters=p,
+        objective=ca.sumsqr(v - p[0:2]) + slack_penalty * xi**2,
+        inequalities=rows,
+        name=name,
+        inequality_names=names,
+    )
+
+
+@lru_cache(maxsize=32)
+def agent_row_kernel(time_horizon: float, dt: float) -> ca.Function:
+    """``a = [p_self, v_self, p_other, v_other, combined radius] (9) -> [n, rho] (3)``: the
+    agent-agent ORCA half-plane ``n^T v >= rho`` as one function (a `bilevel` kernel)."""
+    a = ca.SX.sym("a", 9)
+    n, rho = symbolic.agent_halfplane(a[0:2], a[2:4], a[4:6], a[6:8], a[8], time_horizon, dt)
+    return ca.Function(f"orca_agent_row_{_tag(time_horizon, dt)}", [a], [ca.vertcat(n, rho)])
+
+
+@lru_cache(maxsize=32)
+def segment_row_kernel(time_horizon_obst: float) -> ca.Function:
+    """``a = [p, v, seg_a, seg_b, radius, v_max] (10) -> [n, rho] (3)``: the segment ORCA
+    half-plane (``n = 0, rho = -1`` where RVO2 adds no line) as one function."""
+    a = ca.SX.sym("a", 10)
+    n, rho, _valid = symbolic.segment_halfplane(a[0:2], a[2:4], a[8], time_horizon_obst,
+                                                a[4:6], a[6:8], a[9])
+    return ca.Function(f"orca_segment_row_{_tag(time_horizon_obst)}", [a], [ca.vertcat(n, rho)])
+
+
+def _tag(*values: float) -> str:
+    return "_".join(f"{v:.6g}".replace(".", "p").replace("-", "m") for v in values)
+
+
 def orca_parameters(p_self, v_self, v_pref, p_neighbours, v_neighbours,
                     segments: Sequence[np.ndarray] = (),
                     max_speed: float | None = None) -> np.ndarray:
@@ -118,4 +183,5 @@ def register() -> bool:
     except ImportError:  # pragma: no cover - bilevel ships in the same distribution
         return False
     registry.register("orca", orca_lower_level)
+    registry.register("orca_rows", orca_rows_lower_level)
     return True

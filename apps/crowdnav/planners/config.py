@@ -68,8 +68,10 @@ class PlannerConfig:
     max_iter: int = 200
     time_budget: float | None = None
     """Seconds per planner call (None: no budget); a late solve falls back to the warm start."""
-    compile: bool = False
-    """Generate C code for the NLP and compile it with gcc (cached on disk by structure hash)."""
+    compile: bool = True
+    """Compile the ORCA half-plane kernels' value, Jacobian and Hessian to C with gcc (once per
+    (tau, dt): cached on disk, shared by every structure); falls back to CasADi's VM with a
+    warning when gcc is missing or fails."""
     cache_dir: str | None = None
     certify: bool = True
     """Check every accepted plan against the numeric relaxed ORCA (cheap: T batched solves)."""

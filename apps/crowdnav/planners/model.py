@@ -32,7 +32,8 @@ import casadi as ca
 import numpy as np
 
 import bilevel as bl
-import crowdnav.orca  # noqa: F401  (registers the "orca" lower-level model)
+import crowdnav.orca  # noqa: F401  (registers the "orca_rows" lower-level model)
+from crowdnav.orca.lower_level import agent_row_kernel, segment_row_kernel
 from crowdnav.robot import UnicycleLimits
 
 from .config import PlannerConfig
@@ -57,8 +58,8 @@ def preferred_velocity(p, target, speed, dt, xp=np):
 
 @dataclass(frozen=True)
 class StructureKey:
-    """What fixes the symbolic problem: horizon, human split, segment count, radii, ORCA
-    maximum speeds (baked into the registered model) and the cost/limit constants."""
+    """What fixes the symbolic problem: horizon, human split, segment count, radii and the
+    cost/limit constants (human goals and speeds are parameters)."""
 
     horizon: int
     n_orca: int
@@ -66,7 +67,6 @@ class StructureKey:
     n_segments: int
     robot_radius: float
     human_radii: tuple[float, ...]
-    max_speeds: tuple[float, ...]
     config: tuple
     limits: tuple
 
@@ -107,13 +107,9 @@ class ParameterLayout:
 
 
 @lru_cache(maxsize=64)
-def _orca_model(n_neighbours, n_segments, radius, neighbour_radii, max_speed, tau, tau_obst, dt,
-                slack_penalty):
-    return bl.registry.create(
-        "orca", n_neighbours=n_neighbours, n_segments=n_segments, time_horizon=tau,
-        time_horizon_obst=tau_obst, dt=dt, radius=radius, neighbour_radii=list(neighbour_radii),
-        max_speed=max_speed, slack_penalty=slack_penalty,
-    )
+def _orca_rows_model(n_agent_rows: int, n_segment_rows: int, slack_penalty: float):
+    return bl.registry.create("orca_rows", n_agent_rows=n_agent_rows,
+                              n_segment_rows=n_segment_rows, slack_penalty=slack_penalty)
 
 
 class MPCModel:
@@ -155,16 +151,30 @@ class MPCModel:
         n_hs = N * T
         s_h = prob.variable("s_h", n_hs, lb=0.0) if n_hs else None
         s_o = prob.variable("s_o", S * T, lb=0.0) if S else None
-        # robot rollout
+        # multiple shooting: robot state, robot velocity and ORCA-human positions at
+        # t = 1..T are variables tied by equality rows, so every ORCA half-plane's arguments
+        # are a few variables (the half-planes are `bilevel` kernels, see below)
+        X_l = prob.variable("x_robot", 3 * T)
+        V_l = prob.variable("v_robot", 2 * T)
+        P_l = prob.variable("p_humans", 2 * No * T) if No else None
         xs, ys, ths = [x0[0]], [x0[1]], [x0[2]]
         vr = [vr0]
+        lifted_vars, lifted_exprs = [], []  # var == expr(w, p): how warm starts fill them
         for t in range(T):
             v, w = u[2 * t], u[2 * t + 1]
             th = ths[-1] + dt * w
-            xs.append(xs[-1] + dt * v * ca.cos(th))
-            ys.append(ys[-1] + dt * v * ca.sin(th))
-            ths.append(th)
-            vr.append(ca.vertcat(v * ca.cos(th), v * ca.sin(th)))
+            nxt = ca.vertcat(xs[-1] + dt * v * ca.cos(th), ys[-1] + dt * v * ca.sin(th), th)
+            xt, vt = X_l[3 * t:3 * t + 3], V_l[2 * t:2 * t + 2]
+            vel_expr = v * ca.vertcat(ca.cos(xt[2]), ca.sin(xt[2]))
+            prob.equal(xt - nxt, name=f"dynamics_t{t + 1}")
+            prob.equal(vt - vel_expr, name=f"robot_velocity_t{t + 1}")
+            lifted_vars += [xt, vt]
+            # (the fill uses the new heading, so one pass sets both)
+            lifted_exprs += [nxt, v * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))]
+            xs.append(xt[0])
+            ys.append(xt[1])
+            ths.append(xt[2])
+            vr.append(vt)
         pr = [ca.vertcat(xs[t], ys[t]) for t in range(T + 1)]
         # rate bounds on v
         v_seq = ca.vertcat(x0[3], u[0::2])
@@ -177,23 +187,43 @@ class MPCModel:
                                               for j in range(Nc)]
         vel = [[h_v[j]] for j in range(No)] + [[c_v[j]] * (T + 1) for j in range(Nc)]
         self.handles: list[list[bl.LowerLevelHandle]] = [[] for _ in range(No)]
-        seg_flat = ca.vertcat(*segs) if S else ca.SX(0, 1)
+        agent_k = agent_row_kernel(cfg.orca_time_horizon, dt)
+        seg_k = segment_row_kernel(cfg.orca_time_horizon_obst)
+        ll = _orca_rows_model(N, S, cfg.slack_penalty)
         for t in range(T):
+            if No:
+                # the half-planes of every ORCA human at step t: agent rows (other humans,
+                # then the robot), then segment rows
+                agent_args, seg_args = [], []
+                for j in range(No):
+                    others = [i for i in range(N) if i != j]
+                    for i in others:
+                        agent_args.append(ca.vertcat(pos[j][t], vel[j][t], pos[i][t], vel[i][t],
+                                                     hr[j] + hr[i] + 2 * pad))
+                    agent_args.append(ca.vertcat(pos[j][t], vel[j][t], pr[t], vr[t],
+                                                 hr[j] + key.robot_radius + 2 * pad))
+                    for i in range(S):
+                        seg_args.append(ca.vertcat(pos[j][t], vel[j][t], segs[i],
+                                                   hr[j] + pad, h_spd[j]))
+                if t == 0:  # the current state: parameters only, nothing to differentiate
+                    a_rows = [agent_k(a) for a in agent_args]
+                    s_rows = [seg_k(a) for a in seg_args]
+                else:
+                    a_rows = prob.kernel(agent_k, agent_args, name=f"agent_rows_t{t}")
+                    s_rows = prob.kernel(seg_k, seg_args, name=f"segment_rows_t{t}") if S else []
             for j in range(No):
-                others = [i for i in range(N) if i != j]
-                nb_radii = tuple(float(hr[i] + pad) for i in others) + (key.robot_radius + pad,)
-                ll = _orca_model(N, S, float(hr[j] + pad), nb_radii, key.max_speeds[j],
-                                 cfg.orca_time_horizon, cfg.orca_time_horizon_obst, dt,
-                                 cfg.slack_penalty)
                 vpref = preferred_velocity(pos[j][t], h_tgt[j], h_spd[j], dt, xp=ca)
-                q = ca.vertcat(pos[j][t], vel[j][t], vpref,
-                               *[pos[i][t] for i in others], pr[t],
-                               *[vel[i][t] for i in others], vr[t], seg_flat)
+                q = ca.vertcat(vpref, *a_rows[N * j:N * (j + 1)], *s_rows[S * j:S * (j + 1)],
+                               h_spd[j])
                 h = prob.add_lower_level(ll, parameters=q, name=f"h{j}_t{t}")
                 self.handles[j].append(h)
             for j in range(No):
                 h = self.handles[j][t]
-                pos[j].append(pos[j][t] + dt * h.y[0:2])
+                pj = P_l[2 * (No * t + j): 2 * (No * t + j) + 2]
+                prob.equal(pj - (pos[j][t] + dt * h.y[0:2]), name=f"human{j}_motion_t{t + 1}")
+                lifted_vars.append(pj)
+                lifted_exprs.append(pos[j][t] + dt * h.y[0:2])
+                pos[j].append(pj)
                 vel[j].append(h.y[0:2])
         # costs and soft constraints
         qp = cfg.q_position
@@ -230,9 +260,22 @@ class MPCModel:
         self.n_u = 2 * T
         self.n_sh = n_hs
         self.n_so = S * T
-        self.n_x = self.n_u + self.n_sh + self.n_so
+        self.n_x = int(prob.x.numel())
         w = prob.decision_vector()
         self.n_w = int(w.numel())
+        # how a warm start fills the lifted variables: states (one step per pass) and kernel
+        # outputs (the half-planes at the current states)
+        lv = ca.vertcat(*lifted_vars)
+        where = {w[i].name(): i for i in range(w.numel())}
+        self._state_index = np.array([where[lv[i].name()] for i in range(lv.numel())], int)
+        self._state_fun = ca.Function("lift_states", [w, P], [ca.vertcat(*lifted_exprs)])
+        kern_idx, kern_expr = [], []
+        for kb in prob.kernels:
+            kern_idx.append(kb.outputs)
+            kern_expr.append(ca.vec(kb.fun.map(kb.m)(kb.arguments)))
+        self._kernel_index = np.concatenate(kern_idx) if kern_idx else np.zeros(0, int)
+        self._kernel_fun = ca.Function("lift_kernels", [w, P], [ca.vertcat(*kern_expr)]
+                                       if kern_expr else [ca.SX(0, 1)])
         human_pos = ca.horzcat(*[ca.horzcat(*pos[j]) for j in range(N)]) if N else ca.SX(2, 0)
         self.outputs = ca.Function(
             "outputs", [w, P],
@@ -254,6 +297,16 @@ class MPCModel:
             [ca.horzcat(*[h.parameters for h in prob.lower_levels])] if prob.lower_levels
             else [ca.SX(0, 0)],
         )
+
+    def fill_lifted(self, w: np.ndarray, p: np.ndarray, passes: int = 1) -> np.ndarray:
+        """Set the lifted variables of w (in place) from its controls and lower-level
+        velocities: ``passes`` sweeps of the state equations (each fixes one more step of the
+        chain), then the half-plane kernels at those states. Returns w."""
+        for _ in range(passes):
+            w[self._state_index] = np.array(self._state_fun(w, p)).ravel()
+        if self._kernel_index.size:
+            w[self._kernel_index] = np.array(self._kernel_fun(w, p)).ravel()
+        return w
 
     def lower_level_parameters(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         """(n_p, n_lower_levels) parameters of every instance at (w, p), handle order."""

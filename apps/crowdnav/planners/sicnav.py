@@ -159,7 +159,6 @@ class SICNavPlanner:
             n_segments=int(o.obstacles.reshape(-1, 2, 2).shape[0]),
             robot_radius=float(o.robot_radius),
             human_radii=tuple(round(float(r), 6) for r in o.human_radii[order]),
-            max_speeds=tuple(round(float(s), 6) for s in spd[orca]),
             config=config_constants(cfg), limits=(lim.v_min, lim.v_max, lim.w_max,
                                                   lim.acceleration, lim.deceleration),
         )

@@ -1,22 +1,21 @@
 """NLP solvers for the SICNav MPCC: the fast path and the Opti/IPOPT baseline.
 
 Fast path: the library reformulates (``problem.to_mpcc()``, ``MPCC.canonical()``, the chosen
-strategy's ``relax``), we build one ``nlpsol`` on the relaxed NLP (SX throughout), optionally
-with generated C code compiled by gcc and cached on disk under a hash of the problem structure,
-and solve it at a short list of relaxation values starting small (a warm-started homotopy from
-the feasible warm start), stopping at the first acceptable answer or at the time budget.
+strategy's ``relax``) and builds one ``nlpsol`` whose constraint Jacobian and Lagrangian Hessian
+are assembled per ORCA half-plane kernel (``bilevel.kernels``: the geometry is differentiated
+once and mapped over every human pair and step, compiled to C by gcc and cached on disk), then
+solves it from the feasible warm start at a short list of relaxation values, stopping at the
+first acceptable answer or at the time budget.
 
 Baseline: the same relaxed NLP written as a CasADi ``Opti`` problem (MX graph, no SX expansion,
-no code generation, IPOPT with its default barrier start), built once; the original SICNav
-implementation's approach.
+no code generation, no kernels, IPOPT with its default barrier start), built once; the original
+SICNav implementation's approach.
 """
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import os
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,21 +33,26 @@ from .model import MPCModel
 log = logging.getLogger(__name__)
 
 FAST_IPOPT: dict[str, Any] = {
-    "ipopt.warm_start_init_point": "yes",
-    "ipopt.mu_init": 1e-1,
-    "ipopt.warm_start_bound_push": 1e-6,
-    "ipopt.warm_start_bound_frac": 1e-6,
-    "ipopt.warm_start_slack_bound_push": 1e-6,
-    "ipopt.warm_start_slack_bound_frac": 1e-6,
-    "ipopt.warm_start_mult_bound_push": 1e-6,
+    # start from the feasible warm start without pushing it far into the interior, with
+    # least-squares multipliers (the warm start has no upper-level multipliers: with
+    # warm_start_init_point they would be zeros, and the first steps wander, measured 82 vs
+    # 47 median iterations on 20 recorded doorway states)
+    "ipopt.warm_start_init_point": "no",
+    "ipopt.bound_push": 1e-6,
+    "ipopt.bound_frac": 1e-6,
+    "ipopt.mu_init": 1e-2,
     "ipopt.linear_solver": "mumps",
+    # MUMPS' own scaling costs ~25% of the solve on these small KKT systems (measured 57 ->
+    # 43 ms at equal iterations)
+    "ipopt.mumps_permuting_scaling": 0,
+    "ipopt.mumps_scaling": 0,
 }
 
 
 def default_cache_dir() -> Path:
     base = os.environ.get("CROWDNAV_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "crowdnav")
-    return Path(base) / "nlp"
+    return Path(base) / "kernels"
 
 
 @dataclass
@@ -104,46 +108,22 @@ class MPCCNLP:
                                 [self.mpcc.f, self.mpcc.g, self.mpcc.G, self.mpcc.H])
         self.build_time_s = time.perf_counter() - t0
 
-    def structure_hash(self, opts: dict) -> str:
-        h = hashlib.sha256()
-        h.update(self.model.key.digest().encode())
-        h.update(repr(sorted((k, repr(v)) for k, v in opts.items())).encode())
-        h.update(self.cfg.strategy.encode() + self.cfg.backend.encode())
-        h.update(ca.__version__.encode())
-        return h.hexdigest()[:20]
-
     def _build(self, opts: dict) -> ca.Function:
-        if not self.cfg.compile:
-            return build_nlp_solver(self.nlp, self.cfg.backend, opts, name="sicnav")
+        """nlpsol with the ORCA half-plane kernels differentiated once per kernel (compiled to
+        C with ``compile=True``, cached under ``cache_dir``)."""
+        kernels = self.mpcc.meta.get("kernels")
         cache = Path(self.cfg.cache_dir) if self.cfg.cache_dir else default_cache_dir()
-        cache.mkdir(parents=True, exist_ok=True)
-        tag = self.structure_hash(opts)
-        so = cache / f"sicnav_{tag}.so"
-        if not so.exists():
-            t0 = time.perf_counter()
-            plain = build_nlp_solver(self.nlp, self.cfg.backend, opts, name="sicnav")
-            c_file = cache / f"sicnav_{tag}_{os.getpid()}.c"
-            plain.generate_dependencies(c_file.name, {"with_header": False})
-            Path(c_file.name).replace(c_file)
-            tmp = cache / f"sicnav_{tag}_{os.getpid()}.so"
-            subprocess.run(["gcc", "-fPIC", "-shared", "-O0", str(c_file), "-o", str(tmp)],
-                           check=True, capture_output=True)
-            tmp.replace(so)  # atomic: concurrent processes never see a half-written library
-            c_file.unlink(missing_ok=True)
-            log.info("compiled %s in %.1f s", so, time.perf_counter() - t0)
-        self.compiled = True
-        return self._load_compiled(str(so), opts)
-
-    def _load_compiled(self, path: str, opts: dict) -> ca.Function:
-        user = dict(opts)
-        base = dict(bl.solve._DEFAULT_NLP_OPTIONS[self.cfg.backend])
-        if self.cfg.backend == "fatrop":
-            base["equality"] = [bool(lo == hi) for lo, hi in
-                                zip(self.nlp.lbg, self.nlp.ubg, strict=True)]
-        for k, v in user.items():
-            base[k] = {**base[k], **v} if isinstance(v, dict) and isinstance(base.get(k), dict) \
-                else v
-        return ca.nlpsol("sicnav", self.cfg.backend, path, base)
+        if self.cfg.compile and kernels:
+            try:
+                solver = build_nlp_solver(self.nlp, self.cfg.backend, opts, name="sicnav",
+                                          kernels=kernels, compile_kernels=True,
+                                          kernel_cache=str(cache))
+                self.compiled = True
+                return solver
+            except RuntimeError as exc:  # no gcc, or it failed: same problem, CasADi's VM
+                log.warning("kernel compilation failed, using CasADi's VM: %s", exc)
+        return build_nlp_solver(self.nlp, self.cfg.backend, opts, name="sicnav",
+                                kernels=kernels, compile_kernels=False)
 
     # --- evaluation -------------------------------------------------------------------------
     def evaluate(self, w: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:

@@ -123,6 +123,7 @@ class Rollout:
         for t in range(T):
             # humans' relaxed ORCA at the state of step t (rows from the MPC's own model)
             if No:
+                m.fill_lifted(w, p)  # states at t and the half-planes there
                 q = m.lower_level_parameters(w, p)
                 idx = [t * No + j for j in range(No)]  # handles are added step-major
                 qs = q[:, idx]
@@ -135,8 +136,8 @@ class Rollout:
                     rho[j] = np.array(rj).ravel()
                     agent[j] = np.array(aj).ravel() > 0.5
                 rows = RelaxedRows(normals, rho, agent, np.ones_like(agent))
-                pref = qs[4:6, :].T
-                sol = solve_relaxed_rows(rows, pref, np.asarray(key.max_speeds, float),
+                pref = qs[0:2, :].T  # the "orca_rows" model: p = [v_pref, rows, v_max]
+                sol = solve_relaxed_rows(rows, pref, np.asarray(scene["speeds"], float),
                                          cfg.slack_penalty)
             # the robot
             target = p[6:8]
@@ -163,6 +164,7 @@ class Rollout:
                     w[off + 3: off + 3 + n_g] = lam
                 hv[:No] = sol.velocities
             hp = hp + dt * hv
+        m.fill_lifted(w, p, passes=T)
         fill_slacks(m, w, p)
         return w
 
@@ -203,7 +205,7 @@ def certify(m: MPCModel, w: np.ndarray, p: np.ndarray, scene: dict) -> float:
                             [key.robot_radius]]) + cfg.orca_radius_padding
     targets = np.asarray(scene["targets"], float).reshape(No, 2)
     speeds = np.asarray(scene["speeds"], float).reshape(No)
-    vmax = np.concatenate([np.asarray(key.max_speeds, float), np.ones(N - No + 1)])
+    vmax = np.concatenate([np.asarray(scene["speeds"], float), np.ones(N - No + 1)])
     hv = np.asarray(scene["human_v"], float).reshape(N, 2).copy()
     rv = p[4:6].copy()
     worst = 0.0

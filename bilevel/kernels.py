@@ -1,0 +1,300 @@
+"""Kernels: one nonlinear map evaluated at many points, lifted and differentiated once.
+
+An MPC that embeds many copies of the same nonlinear geometry (SICNav: one ORCA half-plane per
+human pair and step) spends almost all its derivative work on those copies. CasADi's flat SX
+expands each copy into the NLP's Hessian, which is then too large to compile. A *kernel* keeps
+the structure instead:
+
+    z_k = fun(a_k),  k = 1..m,   a_k = S_k w + c_k(p)   (each entry a decision variable or a
+                                                         parameter expression)
+
+``BilevelProblem.kernel`` lifts the outputs ``z_k`` to decision variables tied by the equality
+rows ``z_k - fun(a_k) = 0``; everything else in the problem uses ``z_k`` as plain variables, so
+its derivatives stay small. :func:`structured_derivatives` then assembles the constraint
+Jacobian and the Lagrangian Hessian from the flat derivatives of the remaining rows plus
+``fun``'s own Jacobian and Hessian, evaluated for all k by one ``map`` call and optionally
+compiled to C once per kernel (cached on disk by a hash of the function).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .errors import DeclarationError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class KernelRows:
+    """A kernel inside an MPCC or NLP: rows ``g[row + k n_o + i] = w[out + k n_o + i] -
+    fun(a_k)[i]`` with ``a = arguments`` (n_a x m, expressions of (w, p))."""
+
+    name: str
+    fun: ca.Function
+    arguments: ca.SX
+    out_offset: int
+    row_offset: int
+
+    @property
+    def m(self) -> int:
+        return int(self.arguments.size2())
+
+    @property
+    def n_a(self) -> int:
+        return int(self.fun.nnz_in(0))
+
+    @property
+    def n_o(self) -> int:
+        return int(self.fun.nnz_out(0))
+
+    @property
+    def rows(self) -> np.ndarray:
+        return self.row_offset + np.arange(self.n_o * self.m)
+
+    @property
+    def outputs(self) -> np.ndarray:
+        return self.out_offset + np.arange(self.n_o * self.m)
+
+
+def check_kernel_function(fun: ca.Function, name: str) -> None:
+    """A kernel function maps one dense column to one dense column."""
+    if not isinstance(fun, ca.Function):
+        raise DeclarationError(f"kernel {name!r}: expected a casadi.Function, got {type(fun)}")
+    if fun.n_in() != 1 or fun.n_out() != 1:
+        raise DeclarationError(
+            f"kernel {name!r}: the function must have one input and one output, got "
+            f"{fun.n_in()} -> {fun.n_out()} ({fun})"
+        )
+    for label, sp in (("input", fun.sparsity_in(0)), ("output", fun.sparsity_out(0))):
+        if not (sp.is_dense() and sp.is_column()):
+            raise DeclarationError(
+                f"kernel {name!r}: the {label} must be a dense column, got {sp.dim()}"
+            )
+
+
+def _selection(args: ca.SX, x: ca.SX, p: ca.SX, name: str):
+    """Split ``args = diag(coef) x[var] + c(p)``: per entry the variable index (-1: none), its
+    coefficient, and the function c(p). Raises if an entry is not of that form."""
+    n = int(args.numel())
+    jac = ca.jacobian(args, x)
+    sp = jac.sparsity()
+    rows = np.array(sp.row(), dtype=int)
+    cols = np.array(sp.get_col(), dtype=int)
+    counts = np.bincount(rows, minlength=n)
+    if counts.size and counts.max(initial=0) > 1:
+        e = int(np.flatnonzero(counts > 1)[0])
+        raise DeclarationError(
+            f"kernel {name!r}: argument entry {e} ({args[e]}) depends on several decision "
+            "variables; lift it to a variable first (each entry must be one variable or a "
+            "parameter expression)"
+        )
+    nz = jac.nonzeros()
+    var = np.full(n, -1, dtype=int)
+    coef = np.zeros(n)
+    for k, (r, c) in enumerate(zip(rows, cols, strict=True)):
+        if not nz[k].is_constant():
+            raise DeclarationError(
+                f"kernel {name!r}: argument entry {int(r)} ({args[int(r)]}) is nonlinear in the "
+                "decision variables; lift it to a variable first"
+            )
+        var[r], coef[r] = int(c), float(nz[k])
+    rest = ca.substitute(args, x, ca.DM.zeros(x.numel()))  # exact: args are affine in x
+    return var, coef, ca.Function(f"{name}_const", [p], [rest])
+
+
+@dataclass
+class _Compiled:
+    value: ca.Function  # a -> out
+    jac: ca.Function  # a -> d out / d a (dense n_o x n_a)
+    hess: ca.Function  # (a, l) -> triu(hess(l^T out, a))
+
+
+def _kernel_derivatives(fun: ca.Function, tag: str) -> _Compiled:
+    a = ca.SX.sym("a", fun.nnz_in(0))
+    lam = ca.SX.sym("l", fun.nnz_out(0))
+    out = fun(a)
+    jac = ca.densify(ca.jacobian(out, a))
+    hess = ca.triu(ca.hessian(ca.dot(lam, out), a)[0])
+    return _Compiled(
+        ca.Function(f"{tag}_val", [a], [out]),
+        ca.Function(f"{tag}_jac", [a], [jac]),
+        ca.Function(f"{tag}_hess", [a, lam], [hess]),
+    )
+
+
+def default_kernel_cache() -> Path:
+    base = os.environ.get("BILEVEL_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "bilevel")
+    return Path(base) / "kernels"
+
+
+def compile_functions(functions: list[ca.Function], tag: str, cache_dir: Path | None = None,
+                      flags: tuple[str, ...] = ("-O2",),
+                      with_jacobians: int = 0) -> list[ca.Function]:
+    """C code for ``functions`` compiled with gcc into one shared library under ``cache_dir``
+    (keyed by a hash of the functions, CasADi's version and the flags), loaded back. The first
+    ``with_jacobians`` functions also get their Jacobian, so CasADi can differentiate them."""
+    cache = Path(cache_dir) if cache_dir else default_kernel_cache()
+    cache.mkdir(parents=True, exist_ok=True)
+    h = hashlib.sha256()
+    for f in functions:
+        h.update(f.serialize().encode())
+    h.update(ca.__version__.encode() + repr((flags, with_jacobians)).encode())
+    name = f"{tag}_{h.hexdigest()[:16]}"
+    so = cache / f"{name}.so"
+    if not so.exists():
+        gen = ca.CodeGenerator(f"{name}_{os.getpid()}.c", {"with_header": False})
+        for k, f in enumerate(functions):
+            gen.add(f)
+            if k < with_jacobians:
+                gen.add(f.jacobian())  # "jac_<name>": lets CasADi differentiate the external
+        c_file = cache / f"{name}_{os.getpid()}.c"
+        gen.generate(str(cache) + os.sep)
+        tmp = cache / f"{name}_{os.getpid()}.so"
+        try:
+            subprocess.run(["gcc", "-fPIC", "-shared", *flags, str(c_file), "-o", str(tmp)],
+                           check=True, capture_output=True, text=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            detail = getattr(exc, "stderr", "") or str(exc)
+            raise RuntimeError(f"compiling {c_file} failed: {detail[:2000]}") from exc
+        tmp.replace(so)  # atomic: a concurrent process never loads a half-written library
+        c_file.unlink(missing_ok=True)
+        log.info("compiled kernel library %s", so)
+    return [ca.external(f.name(), str(so)) for f in functions]
+
+
+def _sparse(rows, cols, values, shape: tuple[int, int]) -> ca.DM:
+    """A sparse DM from triplets (any order; no duplicates)."""
+    rows, cols = np.asarray(rows, dtype=int).ravel(), np.asarray(cols, dtype=int).ravel()
+    vals = np.broadcast_to(np.asarray(values, dtype=float), rows.shape)
+    return ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals.tolist()), shape[0], shape[1])
+
+
+def _scatter(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, weights: np.ndarray):
+    """Sparsity of the unique (rows, cols) and the matrix P with ``nz = P @ local`` (sums
+    duplicates, applies the weights)."""
+    sp = ca.Sparsity.triplet(shape[0], shape[1], rows.tolist(), cols.tolist())
+    # CasADi orders nonzeros column-major, so the keys col * n_rows + row are sorted
+    keys = np.array(sp.get_col(), dtype=np.int64) * shape[0] + np.array(sp.row(), dtype=np.int64)
+    target = np.searchsorted(keys, cols.astype(np.int64) * shape[0] + rows)
+    P = _sparse(target, np.arange(rows.size), weights, (sp.nnz(), rows.size))
+    return sp, P
+
+
+@dataclass
+class StructuredNLP:
+    """An nlpsol-ready problem (MX oracle) with assembled ``jac_g`` and ``hess_lag``."""
+
+    problem: dict[str, ca.MX]
+    jac_g: ca.Function
+    hess_lag: ca.Function
+
+    def options(self) -> dict[str, Any]:
+        return {"jac_g": self.jac_g, "hess_lag": self.hess_lag}
+
+
+def _group_by_function(kernels: list[KernelRows]) -> list[list[KernelRows]]:
+    """Kernel blocks of the same function (identical serialisation), declaration order."""
+    groups: dict[str, list[KernelRows]] = {}
+    for kb in kernels:
+        groups.setdefault(kb.fun.serialize(), []).append(kb)
+    return list(groups.values())
+
+
+def structured_derivatives(x: ca.SX, p: ca.SX, f: ca.SX, g: ca.SX, kernels: list[KernelRows],
+                           compile: bool = False, cache_dir: Path | None = None,
+                           name: str = "nlp") -> StructuredNLP:
+    """The NLP ``min f s.t. g`` with kernel rows evaluated and differentiated per kernel.
+
+    ``g`` must contain each kernel's rows exactly as ``BilevelProblem.kernel`` writes them (the
+    flat rows are not used, only their positions). With ``compile=True`` the kernels' value,
+    Jacobian and Hessian functions are compiled to C (cached); the rest stays in CasADi's VM.
+    """
+    n_x, n_g = int(x.numel()), int(g.numel())
+    is_kernel_row = np.zeros(n_g, dtype=bool)
+    for kb in kernels:
+        if kb.rows.max(initial=-1) >= n_g or kb.outputs.max(initial=-1) >= n_x:
+            raise DeclarationError(f"kernel {kb.name!r}: rows or outputs outside the NLP")
+        if is_kernel_row[kb.rows].any():
+            raise DeclarationError(f"kernel {kb.name!r}: rows overlap another kernel")
+        is_kernel_row[kb.rows] = True
+    rest = np.flatnonzero(~is_kernel_row)
+    g_rest = g[rest.tolist()] if rest.size else ca.SX(0, 1)
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", n_g)
+    lag = lam_f * f + (ca.dot(lam_g[rest.tolist()], g_rest) if rest.size else 0)
+    rest_fun = ca.Function(f"{name}_rest", [x, p], [f, g_rest, ca.jacobian(g_rest, x)])
+    hess_rest = ca.Function(f"{name}_hess_rest", [x, p, lam_f, lam_g],
+                            [ca.triu(ca.hessian(lag, x)[0])])
+    X, P = ca.MX.sym("x", n_x), ca.MX.sym("p", int(p.numel()))
+    LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+    F, G_rest, J_rest = rest_fun(X, P)
+    E_rest = _sparse(rest, np.arange(rest.size), 1.0, (n_g, rest.size))
+    g_mx = ca.mtimes(E_rest, G_rest)
+    J_mx = ca.mtimes(E_rest, J_rest)
+    H_mx = hess_rest(X, P, LF, LG)
+    for group in _group_by_function(kernels):
+        fun, label = group[0].fun, group[0].name
+        check_kernel_function(fun, label)
+        n_a, n_o = group[0].n_a, group[0].n_o
+        rows = np.concatenate([kb.rows for kb in group])
+        outs = np.concatenate([kb.outputs for kb in group])
+        arguments = ca.horzcat(*[kb.arguments for kb in group])
+        m = int(arguments.size2())
+        args = ca.vec(arguments)  # column-major: entry e of instance k at k n_a + e
+        var, coef, const = _selection(args, x, p, label)
+        tag = f"kernel_{fun.name()}_{hashlib.sha256(fun.serialize().encode()).hexdigest()[:10]}"
+        d = _kernel_derivatives(fun, tag)
+        fns = [d.value, d.jac, d.hess]
+        if compile:
+            fns = compile_functions(fns, tag, cache_dir, with_jacobians=1)
+        val_f, jac_f, hess_f = (fn.map(m) for fn in fns)
+        sel = np.flatnonzero(var >= 0)
+        S = _sparse(sel, var[sel], coef[sel], (n_a * m, n_x))
+        A = ca.reshape(ca.mtimes(S, X) + const(P), n_a, m)
+        # rows z - fun(a)
+        E_k = _sparse(rows, np.arange(n_o * m), 1.0, (n_g, n_o * m))
+        g_mx += ca.mtimes(E_k, X[outs.tolist()] - ca.vec(val_f(A)))
+        # Jacobian: +1 on the outputs, -d fun / d a * coef on the argument variables
+        J_mx += _sparse(rows, outs, 1.0, (n_g, n_x))
+        kk, ee, ii = np.meshgrid(np.arange(m), np.arange(n_a), np.arange(n_o), indexing="ij")
+        local = (kk * n_a + ee) * n_o + ii  # position in vec(jac_f(A)) (n_o x n_a m)
+        ent = kk * n_a + ee
+        ok = var[ent] >= 0
+        if ok.any():
+            sp, Pm = _scatter((n_g, n_x), rows[kk * n_o + ii][ok], var[ent][ok], -coef[ent][ok])
+            Pfull = _sparse(np.arange(int(ok.sum())), local[ok], 1.0,
+                            (int(ok.sum()), n_o * n_a * m))
+            J_mx += ca.sparsity_cast(ca.mtimes(ca.mtimes(Pm, Pfull), ca.vec(jac_f(A))), sp)
+        # Hessian: -sum_i lam_i hess fun_i, mapped back through the selection
+        L = -ca.reshape(LG[rows.tolist()], n_o, m)
+        HB = hess_f(A, L)  # n_a x (n_a m), triu blocks
+        hs = d.hess.sparsity_out(0)
+        hr, hc = np.array(hs.row(), dtype=int), np.array(hs.get_col(), dtype=int)
+        nnz = hr.size
+        if nnz:
+            kk2, q = np.meshgrid(np.arange(m), np.arange(nnz), indexing="ij")
+            ei, ej = hr[q], hc[q]
+            vi, vj = var[kk2 * n_a + ei], var[kk2 * n_a + ej]
+            ok = (vi >= 0) & (vj >= 0)
+            if ok.any():
+                w = coef[kk2 * n_a + ei] * coef[kk2 * n_a + ej]
+                w = np.where((vi == vj) & (ei != ej), 2.0 * w, w)
+                r, c = np.minimum(vi, vj)[ok], np.maximum(vi, vj)[ok]
+                sp, Pm = _scatter((n_x, n_x), r, c, w[ok])
+                Pfull = _sparse(np.arange(int(ok.sum())), (kk2 * nnz + q)[ok], 1.0,
+                                (int(ok.sum()), nnz * m))
+                H_mx += ca.sparsity_cast(ca.mtimes(ca.mtimes(Pm, Pfull), HB.nz[:]), sp)
+    jac_g = ca.Function("nlp_jac_g", [X, P], [g_mx, J_mx], ["x", "p"], ["g", "jac_g_x"])
+    hess_lag = ca.Function("nlp_hess_l", [X, P, LF, LG], [ca.triu(H_mx)],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    return StructuredNLP({"x": X, "p": P, "f": F, "g": g_mx}, jac_g, hess_lag)
