@@ -252,17 +252,61 @@ class CanonicalMPCC:
     G: ca.SX
     H: ca.SX
     n_lifted: int
+    parent: CanonicalMPCC | None = None
+    side_values: ca.Function | None = None  # (parent z, p) -> the sides that became slacks
 
     @property
     def n_comp(self) -> int:
         return int(self.G.numel())
 
-    def lift_w(self, w: np.ndarray) -> np.ndarray:
-        """Initial z for an original w: lifted variables a - b = G, split by sign."""
+    def with_side_slacks(self) -> CanonicalMPCC:
+        """The same problem with every complementarity side that is not a single variable
+        (plus a constant) replaced by a slack ``s`` and the row ``side - s = 0``.
+
+        Solvers then keep ``s >= 0`` as a bound, which interior-point iterates never violate;
+        penalty products ``s * H`` stay nonnegative, so the penalised objective is bounded
+        below along the way (with general rows ``G(z)``, iterates with ``G < 0`` can make
+        ``G H`` arbitrarily negative and the solver wanders off).
+        """
+        sides = ca.vertcat(self.G, self.H)
+        n = int(sides.numel())
+        simple = _simple_entries(sides, self.z)
+        lift = [i for i in range(n) if not simple[i]]
+        if not lift:
+            return self
+        s = ca.SX.sym("side", len(lift))
+        new_sides = ca.SX(sides)
+        for k, i in enumerate(lift):
+            new_sides[i] = s[k]
+        nc = self.n_comp
+        return CanonicalMPCC(
+            source=self.source,
+            z=ca.vertcat(self.z, s),
+            p=self.p,
+            f=self.f,
+            g=ca.vertcat(self.g, sides[lift] - s),
+            lbg=np.concatenate([self.lbg, np.zeros(len(lift))]),
+            ubg=np.concatenate([self.ubg, np.zeros(len(lift))]),
+            lbz=np.concatenate([self.lbz, np.full(len(lift), -INF)]),
+            ubz=np.concatenate([self.ubz, np.full(len(lift), INF)]),
+            G=new_sides[:nc],
+            H=new_sides[nc:],
+            n_lifted=self.n_lifted + len(lift),
+            parent=self,
+            side_values=ca.Function("side_values", [self.z, self.p], [sides[lift]]),
+        )
+
+    def lift_w(self, w: np.ndarray, p: np.ndarray | None = None) -> np.ndarray:
+        """Initial z for an original w: lifted variables a - b = G, split by sign; side slacks
+        (see `with_side_slacks`) at their sides' values at parameters ``p`` (default p0)."""
+        if self.parent is not None:
+            z = self.parent.lift_w(w, p)
+            pv = self.source.p0 if p is None else np.asarray(p, dtype=float)
+            return np.concatenate([z, np.array(self.side_values(z, pv)).ravel()])
         w = np.asarray(w, dtype=float).ravel()
         if not self.n_lifted:
             return w
-        G = self.source.evaluate(w)["G"]
+        G = self.source.evaluate(w, p)["G"]
         lifted = []
         box = [i for i, k in enumerate(self.source.kinds) if k is PairKind.BOX and self._lifted(i)]
         for i in box:
@@ -277,6 +321,24 @@ class CanonicalMPCC:
 
     def w_of_z(self, z: np.ndarray) -> np.ndarray:
         return np.asarray(z, dtype=float).ravel()[: self.source.n_w]
+
+
+def _simple_entries(sides: ca.SX, z: ca.SX) -> np.ndarray:
+    """Per entry: is it ``a z_j + c`` with constants a != 0 and c?"""
+    n = int(sides.numel())
+    out = np.zeros(n, dtype=bool)
+    if n == 0:
+        return out
+    jac = ca.jacobian(sides, z)
+    sp = jac.sparsity()
+    rows = np.array(sp.row(), dtype=int)
+    counts = np.bincount(rows, minlength=n)
+    const = ca.substitute(sides, z, ca.DM.zeros(z.numel()))
+    nz = jac.nonzeros()
+    for k, r in enumerate(rows):
+        if counts[r] == 1 and nz[k].is_constant() and const[int(r)].is_constant():
+            out[r] = True
+    return out
 
 
 def _canonicalize(m: MPCC) -> CanonicalMPCC:

@@ -68,6 +68,9 @@ class PlannerConfig:
     max_iter: int = 200
     time_budget: float | None = None
     """Seconds per planner call (None: no budget); a late solve falls back to the warm start."""
+    side_slacks: bool = True
+    """Lift the lower levels' primal sides G = -g to slacks s >= 0 (``with_side_slacks``): the
+    penalty products s * lam stay nonnegative along IPOPT's path."""
     compile: bool = True
     """Compile the ORCA half-plane kernels' value, Jacobian and Hessian to C with gcc (once per
     (tau, dt): cached on disk, shared by every structure); falls back to CasADi's VM with a

@@ -77,7 +77,7 @@ CACHE_SIZE = 16
 
 
 def _built(key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits) -> _Built:
-    ck = (key, cfg.strategy, cfg.backend, cfg.compile, cfg.tol, cfg.max_iter,
+    ck = (key, cfg.strategy, cfg.backend, cfg.compile, cfg.side_slacks, cfg.tol, cfg.max_iter,
           repr(sorted(cfg.nlp_options.items())))
     if ck in _CACHE:
         _CACHE.move_to_end(ck)

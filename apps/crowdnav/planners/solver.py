@@ -100,6 +100,8 @@ class MPCCNLP:
         self.model, self.cfg = model, cfg
         self.mpcc = model.problem.to_mpcc()
         self.cm = self.mpcc.canonical()
+        if cfg.side_slacks:
+            self.cm = self.cm.with_side_slacks()
         self.strategy = bl.make_strategy(cfg.strategy, {"polish": False})
         self.nlp = self.strategy.relax(self.cm)
         self.compiled = False
@@ -141,7 +143,7 @@ class MPCCNLP:
               lam_x0=None, lam_g0=None) -> SolveOutcome:
         t0 = time.perf_counter()
         nlp = self.nlp
-        z0 = np.clip(self.cm.lift_w(w0), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
+        z0 = np.clip(self.cm.lift_w(w0, p), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
         x = nlp.x0(z0)
         lam_x, lam_g = lam_x0, lam_g0
         iters, status, best = 0, "not_solved", None
@@ -208,7 +210,7 @@ class OptiBaseline:
     def solve(self, p: np.ndarray, w0: np.ndarray) -> tuple[np.ndarray, bool, float]:
         t0 = time.perf_counter()
         nlp = self.fast.nlp
-        z0 = np.clip(self.fast.cm.lift_w(w0), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
+        z0 = np.clip(self.fast.cm.lift_w(w0, p), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
         self.opti.set_initial(self.x, nlp.x0(z0))
         self.opti.set_value(self.p, np.append(p, self.sigma))
         try:
