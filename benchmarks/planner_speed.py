@@ -25,12 +25,14 @@ def main() -> None:
     ap.add_argument("--max-steps", type=int, default=12)
     ap.add_argument("--baseline-solves", type=int, default=3)
     ap.add_argument("--neighbours", type=int, default=None)
+    ap.add_argument("--family", default="doorway", choices=["doorway", "circle_crossing"])
     args = ap.parse_args()
     extra = {} if args.neighbours is None else {"interactive_neighbours": args.neighbours}
     for T in args.horizons:
         for N in args.humans:
             out = bench_planner(args.planner, N, T, args.episodes, max_steps=args.max_steps,
-                                baseline_solves=args.baseline_solves, **extra)
+                                baseline_solves=args.baseline_solves, family=args.family,
+                                **extra)
             print(json.dumps(out), flush=True)
 
 

@@ -101,7 +101,7 @@ def _cmd_bench_planner(args: argparse.Namespace) -> int:
     out = bench_planner(
         args.planner, args.humans, args.horizon, args.episodes, max_steps=args.max_steps,
         baseline_solves=args.baseline_solves, first_scenario=args.first_scenario,
-        **_planner_config(args),
+        family=args.family, **_planner_config(args),
     )  # fmt: skip
     if not args.json:
         for key, value in out.items():
@@ -141,6 +141,8 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--baseline-solves", type=int, default=20,
                    help="recorded instances re-solved by the Opti baseline (0: none)")
     b.add_argument("--first-scenario", type=int, default=0)
+    b.add_argument("--family", default="doorway", choices=["doorway", "circle_crossing"],
+                   help="scenario family (the doorway start area fits at most ~8 humans)")
     b.add_argument("--json", action="store_true", help="only the JSON line")
     _add_solver_options(b)
     b.set_defaults(func=_cmd_bench_planner)

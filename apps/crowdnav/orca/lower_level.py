@@ -144,13 +144,16 @@ def agent_row_kernel(time_horizon: float, dt: float) -> ca.Function:
 
 
 @lru_cache(maxsize=32)
-def segment_row_kernel(time_horizon_obst: float) -> ca.Function:
+def segment_row_kernel(time_horizon_obst: float, range_cutoff: bool = True) -> ca.Function:
     """``a = [p, v, seg_a, seg_b, radius, v_max] (10) -> [n, rho] (3)``: the segment ORCA
-    half-plane (``n = 0, rho = -1`` where RVO2 adds no line) as one function."""
+    half-plane (``n = 0, rho = -1`` where RVO2 adds no line) as one function. Without
+    ``range_cutoff`` the line is kept beyond RVO2's obstacle range ``tau v_max + r`` (a
+    continuous map; ``v_max`` is then unused)."""
     a = ca.SX.sym("a", 10)
     n, rho, _valid = symbolic.segment_halfplane(a[0:2], a[2:4], a[8], time_horizon_obst,
-                                                a[4:6], a[6:8], a[9])
-    return ca.Function(f"orca_segment_row_{_tag(time_horizon_obst)}", [a], [ca.vertcat(n, rho)])
+                                                a[4:6], a[6:8], a[9] if range_cutoff else None)
+    tag = _tag(time_horizon_obst) + ("" if range_cutoff else "_nocut")
+    return ca.Function(f"orca_segment_row_{tag}", [a], [ca.vertcat(n, rho) + 0 * a[9]])
 
 
 def _tag(*values: float) -> str:

@@ -33,8 +33,9 @@ def run_episode(planner, env, scenario: int, max_steps: int | None = None, recor
 
 def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int = 4,
                   episodes: int = 3, *, max_steps: int | None = 60, baseline_solves: int = 20,
-                  first_scenario: int = 0, **config) -> dict:
-    """The JSON of ``crowdnav bench-planner`` (see the issue): times of whole planner calls."""
+                  first_scenario: int = 0, family: str = "doorway", **config) -> dict:
+    """The JSON of ``crowdnav bench-planner`` (see the issue): times of whole planner calls,
+    in ``family`` test scenarios ("doorway" or "circle_crossing")."""
     import gymnasium as gym
 
     import crowdnav.sim  # noqa: F401
@@ -44,7 +45,10 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     from .solver import OptiBaseline
 
     planner = SICNavPlanner(planner_name, horizon=horizon, **config)
-    env = gym.make("crowdnav/Doorway-v0", humans=humans, split="test")
+    envs = {"doorway": "crowdnav/Doorway-v0", "circle_crossing": "crowdnav/CircleCrossing-v0"}
+    if family not in envs:
+        raise ValueError(f"unknown scenario family {family!r}; choose from {sorted(envs)}")
+    env = gym.make(envs[family], humans=humans, split="test")
     # build (and compile) outside the timing, as the cache does in a long-running process
     obs, info = env.reset(options={"scenario": first_scenario})
     planner(obs, info)
@@ -57,6 +61,7 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     t = np.array(times) * 1e3
     out = {
         "planner": planner_name, "humans": humans, "horizon": horizon, "solves": len(results),
+        "family": family,
         "median_ms": float(np.median(t)), "p95_ms": float(np.percentile(t, 95)),
         "max_ms": float(np.max(t)),
         "converged_fraction": float(np.mean([r.converged for r in results])),

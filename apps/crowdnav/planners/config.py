@@ -68,6 +68,10 @@ class PlannerConfig:
     max_iter: int = 200
     time_budget: float | None = None
     """Seconds per planner call (None: no budget); a late solve falls back to the warm start."""
+    obstacle_range_cutoff: bool = False
+    """Model RVO2's obstacle range (segments beyond ``tau_obst v_max + r`` add no line): exact,
+    but the rows jump there. False keeps the lines (continuous, an approximation the
+    certificate checks)."""
     side_slacks: bool = True
     """Lift the lower levels' primal sides G = -g to slacks s >= 0 (``with_side_slacks``): the
     penalty products s * lam stay nonnegative along IPOPT's path."""

@@ -80,7 +80,7 @@ def config_constants(cfg: PlannerConfig) -> tuple:
     return (cfg.dt, cfg.q_position, cfg.beta, cfg.r_v, cfg.r_w, cfg.human_margin,
             cfg.obstacle_margin, cfg.penalty_linear, cfg.penalty_quadratic,
             cfg.orca_time_horizon, cfg.orca_time_horizon_obst, cfg.orca_radius_padding,
-            cfg.slack_penalty)
+            cfg.slack_penalty, cfg.obstacle_range_cutoff)
 
 
 @dataclass(frozen=True)
@@ -188,7 +188,7 @@ class MPCModel:
         vel = [[h_v[j]] for j in range(No)] + [[c_v[j]] * (T + 1) for j in range(Nc)]
         self.handles: list[list[bl.LowerLevelHandle]] = [[] for _ in range(No)]
         agent_k = agent_row_kernel(cfg.orca_time_horizon, dt)
-        seg_k = segment_row_kernel(cfg.orca_time_horizon_obst)
+        seg_k = segment_row_kernel(cfg.orca_time_horizon_obst, cfg.obstacle_range_cutoff)
         ll = _orca_rows_model(N, S, cfg.slack_penalty)
         for t in range(T):
             if No:
