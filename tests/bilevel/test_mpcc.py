@@ -10,6 +10,7 @@ import pytest
 
 import bilevel as bl
 from bilevel.mpcc import PairKind
+from bilevel.solve import build_nlp_solver
 
 INF = np.inf
 
@@ -162,3 +163,41 @@ def test_mpeclib_files_load(shared_dir):
         val = m.evaluate(np.clip(m.w0, m.lbw, m.ubw))
         assert np.isfinite(val["f"]), f.name
         assert len(m.kinds) == m.n_comp
+
+
+def test_side_slacks_keep_the_problem_and_lift_only_general_sides():
+    # G = (w0 + w1 - 1, w2) against H = (w3, w0^2 + 0.5): the general sides w0 + w1 - 1 and
+    # w0^2 + 0.5 become slacks; w2 and w3 are single variables and stay.
+    w = ca.SX.sym("w", 4)
+    m = bl.MPCC(w=w, f=ca.sumsqr(w - 0.4), G=ca.vertcat(w[0] + w[1] - 1, w[2]),
+                H=ca.vertcat(w[3], w[0] ** 2 + 0.5), w0=[0.3, 0.9, 0.2, 0.1])
+    cm = m.canonical()
+    lifted = cm.with_side_slacks()
+    assert lifted.n_lifted == cm.n_lifted + 2
+    assert lifted.z.numel() == cm.z.numel() + 2 and lifted.g.numel() == cm.g.numel() + 2
+    assert lifted.with_side_slacks().z.numel() == lifted.z.numel()  # nothing left to lift
+    z = lifted.lift_w(m.w0)
+    np.testing.assert_allclose(z[-2:], [0.3 + 0.9 - 1, 0.3**2 + 0.5])
+    g = np.array(ca.Function("g", [lifted.z, lifted.p], [lifted.g])(z, m.p0)).ravel()
+    np.testing.assert_allclose(g[-2:], 0.0, atol=1e-15)  # the rows side - s hold at the lift
+    G = np.array(ca.Function("G", [lifted.z], [lifted.G])(z)).ravel()
+    np.testing.assert_allclose(G, [0.2, 0.2], atol=1e-15)  # (s, w2)
+    np.testing.assert_allclose(lifted.w_of_z(z), m.w0)
+
+
+def test_side_slacks_reach_the_same_solution():
+    w = ca.SX.sym("w", 2)
+    m = bl.MPCC(w=w, f=(w[0] - 1) ** 2 + (w[1] - 1) ** 2, G=w[0] + 0.5 * w[1], H=w[1],
+                w0=[0.5, 0.5])
+    for strategy in ("penalty", "scholtes"):
+        cm = m.canonical()
+        nlp_a = bl.make_strategy(strategy).relax(cm)
+        lifted = cm.with_side_slacks()
+        nlp_b = bl.make_strategy(strategy).relax(lifted)
+        out = []
+        for c, nlp in ((cm, nlp_a), (lifted, nlp_b)):
+            solver = build_nlp_solver(nlp, "ipopt", {"ipopt.tol": 1e-10})
+            sol = solver(x0=nlp.x0(c.lift_w(m.w0)), p=[1e-4], lbx=nlp.lbx, ubx=nlp.ubx,
+                         lbg=nlp.lbg, ubg=nlp.ubg)
+            out.append(c.w_of_z(np.array(sol["x"]).ravel()[: nlp.n_z]))
+        np.testing.assert_allclose(out[0], out[1], atol=1e-4)

@@ -104,3 +104,35 @@ def test_max_speed_as_parameter_serves_every_speed_with_one_model() -> None:
     assert speeds_seen[0] < speeds_seen[-1]
     with pytest.raises(ValueError, match="max_speed must be a finite positive number"):
         orca_parameters(pos[0], vel[0], pref[0], pos[1:], vel[1:], [], max_speed=-1.0)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), k=st.integers(1, 3), s=st.integers(0, 2))
+def test_rows_model_with_kernels_equals_the_orca_model(seed, k, s) -> None:
+    """ "orca_rows" fed by the half-plane kernels has the same rows and objective as "orca"."""
+    import casadi as ca
+    from crowdnav.orca.lower_level import agent_row_kernel, segment_row_kernel
+
+    rng = np.random.default_rng(seed)
+    tau, tau_o, dt = 2.0, 0.5, 0.25
+    full = bl.registry.create("orca", n_neighbours=k, n_segments=s, radius=RADIUS,
+                              neighbour_radii=RADIUS, max_speed=VMAX, time_horizon=tau,
+                              time_horizon_obst=tau_o, dt=dt)
+    rows_ll = bl.registry.create("orca_rows", n_agent_rows=k, n_segment_rows=s)
+    p_self, v_self, v_pref = rng.uniform(-1, 1, (3, 2))
+    p_nb, v_nb = rng.uniform(-1.5, 1.5, (k, 2)), rng.uniform(-1, 1, (k, 2))
+    segs = [rng.uniform(-1.5, 1.5, (2, 2)) for _ in range(s)]
+    q_full = orca_parameters(p_self, v_self, v_pref, p_nb, v_nb, segs)
+    agent_k, seg_k = agent_row_kernel(tau, dt), segment_row_kernel(tau_o, range_cutoff=True)
+    rows = [np.array(agent_k(np.r_[p_self, v_self, p_nb[j], v_nb[j], 2 * RADIUS])).ravel()
+            for j in range(k)]
+    rows += [np.array(seg_k(np.r_[p_self, v_self, segs[i].ravel(), RADIUS, VMAX])).ravel()
+             for i in range(s)]
+    q_rows = np.concatenate([v_pref, *rows, [VMAX]])
+    g_full = ca.Function("g", [full.y, full.p], [full.g, full.f])
+    g_rows = ca.Function("g", [rows_ll.y, rows_ll.p], [rows_ll.g, rows_ll.f])
+    for y in rng.uniform(-1.5, 1.5, (5, 3)):
+        a, fa = g_full(y, q_full)
+        b, fb = g_rows(y, q_rows)
+        np.testing.assert_allclose(np.array(a), np.array(b), atol=1e-12)
+        assert float(fa) == pytest.approx(float(fb), abs=1e-12)
