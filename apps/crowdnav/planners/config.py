@@ -56,6 +56,13 @@ class PlannerConfig:
     robot_orca_time_horizon: float = 1.0
     """Time horizon of the robot's own ORCA policy in the warm start."""
     # --- solver ---
+    solve_mode: str = "active_set"
+    """"active_set": solve on the warm start's lower-level active sets (a smooth NLP, exact
+    complementarity), re-branching biactive pairs up to ``active_set_rounds`` times, and the
+    penalty MPCC only if that fails; "mpcc": the penalty MPCC (``strategy``) directly."""
+    active_set_rounds: int = 0
+    """Re-branching rounds after the first active-set solve (each ~10 IPOPT iterations; on 20
+    recorded doorway states 0 rounds: median 37 ms, 1 round: 60 ms, same success)."""
     strategy: str = "penalty"
     backend: str = "ipopt"
     sigma: tuple[float, ...] = (1e-3,)
@@ -108,6 +115,10 @@ class PlannerConfig:
             raise bad("max_iter")
         if self.predictions not in PREDICTIONS:
             raise bad("predictions")
+        if self.solve_mode not in ("active_set", "mpcc"):
+            raise bad("solve_mode")
+        if not isinstance(self.active_set_rounds, int) or self.active_set_rounds < 0:
+            raise bad("active_set_rounds")
         if self.backend not in BACKENDS:
             raise bad("backend")
         if self.strategy not in STRATEGIES:

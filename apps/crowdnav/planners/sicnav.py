@@ -214,7 +214,13 @@ class SICNavPlanner:
             out = SolveOutcome(start[1], False, "forced_failure", 0, math.inf, math.inf,
                                math.inf, 0.0)
         else:
-            out = nlp.solve(p, start[1], cfg.sigma, deadline)
+            out = None
+            if cfg.solve_mode == "active_set" and nlp.has_active_set_solve:
+                out = nlp.solve_active_set(p, start[1], cfg.active_set_rounds, deadline)
+            if out is None or not out.success:
+                tried = out.iterations if out is not None else 0
+                out = nlp.solve(p, start[1], cfg.sigma, deadline)
+                out.iterations += tried
             if cfg.force == "timeout":
                 out.status, out.success = "forced_timeout", False
         solve_time = time.perf_counter() - t_solve

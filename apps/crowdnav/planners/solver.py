@@ -108,6 +108,13 @@ class MPCCNLP:
         self.solver = self._build(backend_options(cfg))
         self._fun = ca.Function("mpcc_eval", [self.mpcc.w, self.mpcc.p],
                                 [self.mpcc.f, self.mpcc.g, self.mpcc.G, self.mpcc.H])
+        # positions in the NLP variables of each pair's sides (single variables after the
+        # side slacks): the active-set solve fixes one side per pair through its bounds
+        self._pair_vars = None
+        if cfg.side_slacks:
+            gi, hi = _variable_index(self.cm.G, self.cm.z), _variable_index(self.cm.H, self.cm.z)
+            if (gi >= 0).all() and (hi >= 0).all():
+                self._pair_vars = (gi, hi)
         self.build_time_s = time.perf_counter() - t0
 
     def _build(self, opts: dict) -> ca.Function:
@@ -138,6 +145,63 @@ class MPCCNLP:
                    np.max(np.maximum(w - m.ubw, 0), initial=0.0))
         comp = float(np.max(np.abs(np.minimum(G, H)), initial=0.0))
         return float(f[0]), float(viol), comp
+
+    @property
+    def has_active_set_solve(self) -> bool:
+        return self._pair_vars is not None
+
+    def solve_active_set(self, p: np.ndarray, w0: np.ndarray, rounds: int = 2,
+                         deadline: float | None = None) -> SolveOutcome:
+        """The MPCC on the branch of the warm start's lower-level active sets.
+
+        Per pair, the side that is smaller at ``w0`` is fixed at 0 through its bound (the row
+        ``G = 0`` with ``lam >= 0`` free, or ``lam = 0`` with ``G >= 0`` free), so the NLP is
+        smooth and every solution satisfies complementarity exactly. Then up to ``rounds``
+        times: pairs that are biactive at the solution and whose fixed side's bound multiplier
+        says that side wants to grow switch branch, and the NLP is solved again from there;
+        kept if the objective drops (a multiplier-guided step towards B-stationarity).
+        """
+        t0 = time.perf_counter()
+        nlp = self.nlp
+        gi, hi = self._pair_vars
+        z = np.clip(self.cm.lift_w(w0, p), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
+        x = nlp.x0(z)
+        g_fixed = x[gi] <= x[hi]  # G = 0 where G is the smaller side
+        best, iters = None, 0
+        for r in range(rounds + 1):
+            if r and deadline is not None and time.perf_counter() > deadline:
+                break
+            lbx, ubx = nlp.lbx.copy(), nlp.ubx.copy()
+            lbx[gi[g_fixed]] = ubx[gi[g_fixed]] = 0.0
+            lbx[hi[~g_fixed]] = ubx[hi[~g_fixed]] = 0.0
+            sol = self.solver(x0=np.clip(x, lbx, ubx), p=np.append(p, self.cfg.sigma[-1]),
+                              lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+            st = self.solver.stats()
+            iters += int(st.get("iter_count", 0))
+            x_new = np.array(sol["x"]).ravel()
+            if not (st.get("success") and np.all(np.isfinite(x_new))):
+                break
+            w = self.cm.w_of_z(x_new[: nlp.n_z])
+            f, viol, comp = self.evaluate(w, p)
+            ok = viol <= 1e-5 and comp <= self.cfg.comp_tol and np.isfinite(f)
+            if not ok or (best is not None and f >= best.objective - 1e-9 * max(1.0, abs(f))):
+                break
+            lam_x = np.array(sol["lam_x"]).ravel()
+            best = SolveOutcome(w, True, str(st.get("return_status", "")), iters, f, comp,
+                                viol, 0.0, lam_x, np.array(sol["lam_g"]).ravel(), x_new)
+            x = x_new
+            biactive = (np.abs(x[gi]) <= 1e-7) & (np.abs(x[hi]) <= 1e-7)
+            fixed_mult = np.where(g_fixed, lam_x[gi], lam_x[hi])
+            flip = biactive & (fixed_mult > 1e-6 * max(1.0, float(np.max(np.abs(lam_x)))))
+            if not flip.any():
+                break
+            g_fixed = np.where(flip, ~g_fixed, g_fixed)
+        if best is None:
+            best = SolveOutcome(np.array(w0, float), False, "active_set_failed", iters, np.inf,
+                                np.inf, np.inf, 0.0)
+        best.iterations = iters
+        best.time_s = time.perf_counter() - t0
+        return best
 
     def solve(self, p: np.ndarray, w0: np.ndarray, sigmas, deadline: float | None = None,
               lam_x0=None, lam_g0=None) -> SolveOutcome:
@@ -176,6 +240,25 @@ class MPCCNLP:
                                 np.inf, 0.0)
         best.time_s = time.perf_counter() - t0
         return best
+
+
+def _variable_index(sides: ca.SX, z: ca.SX) -> np.ndarray:
+    """Per entry of ``sides``: the index of z it equals (coefficient 1, no constant), else -1."""
+    n = int(sides.numel())
+    out = np.full(n, -1, dtype=int)
+    if n == 0:
+        return out
+    J = ca.jacobian(sides, z)
+    sp = J.sparsity()
+    rows, cols = np.array(sp.row(), dtype=int), np.array(sp.get_col(), dtype=int)
+    counts = np.bincount(rows, minlength=n)
+    nz = J.nonzeros()
+    const = ca.substitute(sides, z, ca.DM.zeros(z.numel()))
+    for k, (r, c) in enumerate(zip(rows, cols, strict=True)):
+        if counts[r] == 1 and nz[k].is_constant() and float(nz[k]) == 1.0 and \
+                const[int(r)].is_zero():
+            out[r] = c
+    return out
 
 
 class OptiBaseline:

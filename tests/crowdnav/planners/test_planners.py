@@ -51,15 +51,6 @@ def test_blocked_goal_sicnav_p_reaches_goal():
     assert np.mean([r.branch == "solver" for r in results]) > 0.5
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "issue 5 open: since the simulator follows the paper simulator's door rule (humans "
-        "re-target the door centre every step), SICNav-p enters the doorway and deadlocks there "
-        "with the walker heading down (robot stays near (0, 0), 5 collision steps, no arrival in "
-        "70 steps); deterministic, reproduced twice"
-    ),
-)
 def test_doorway_blocked_sicnav_p_reaches_goal():
     results, m, terminated = _episode("sicnav-p", "doorway-blocked", 70)
     _check_limits(results)
@@ -67,9 +58,10 @@ def test_doorway_blocked_sicnav_p_reaches_goal():
     assert m.collision_steps <= COLLISION_STEPS_DOORWAY_BLOCKED
 
 
-COLLISION_STEPS_DOORWAY_BLOCKED = 2
-"""What our runs show (see docs/planner.md): the walker pair pushes into the robot for up to
-two steps while it waits beside the door; the paper's run is collision-free."""
+COLLISION_STEPS_DOORWAY_BLOCKED = 0
+"""What our runs show (see docs/planner.md): since the active-set solve, SICNav-p waits beside
+the door and passes after the walkers without contact (before it, in penalty-MPCC mode, it
+deadlocked in the doorway with 5 collision steps)."""
 
 
 @pytest.mark.parametrize("scenario_set", ["blocked-goal", "doorway-blocked"])
