@@ -49,6 +49,36 @@ def subgoal(position, goal, door) -> np.ndarray:
     return goal
 
 
+def route(position, goal, door) -> list[np.ndarray]:
+    """Waypoints to the goal: through the door centre when position and goal are on opposite
+    sides of the doorway, else straight."""
+    position, goal = np.asarray(position, float), np.asarray(goal, float)
+    if door is None:
+        return [goal.copy()]
+    c, n = door
+    if float(n @ (position - c)) * float(n @ (goal - c)) < 0.0:
+        return [c.copy(), goal.copy()]
+    return [goal.copy()]
+
+
+def carrot_on_route(position, waypoints, reach: float) -> np.ndarray:
+    """The point `reach` ahead of position along the polyline position -> waypoints (the last
+    waypoint if the route is shorter). Unlike a carrot towards the door centre alone, it keeps
+    pulling through the doorway when the robot stands at the centre (seen in doorway test
+    scenario 30: the robot at the centre, a hair on the start side, had no reason to move)."""
+    pos = np.asarray(position, float)
+    left = float(reach)
+    for wp in waypoints:
+        wp = np.asarray(wp, float)
+        d = wp - pos
+        dist = float(np.hypot(*d))
+        if dist >= left:
+            return pos + d * (left / dist) if dist > 0 else wp.copy()
+        left -= dist
+        pos = wp
+    return pos.copy()
+
+
 def carrot(position, target, reach: float) -> np.ndarray:
     """The point on the segment towards target at most `reach` from position."""
     position, target = np.asarray(position, float), np.asarray(target, float)

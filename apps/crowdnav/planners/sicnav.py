@@ -27,7 +27,7 @@ from crowdnav.sim.observation import Observation
 
 from .config import PRESETS, PlannerConfig
 from .model import MPCModel, StructureKey, config_constants
-from .scene import carrot, find_doorway, human_targets, subgoal
+from .scene import carrot_on_route, find_doorway, human_targets, route
 from .solver import MPCCNLP, SolveOutcome
 from .warm_start import Rollout, certify
 
@@ -153,7 +153,8 @@ class SICNavPlanner:
             targets = hp + cfg.goal_lookahead * hv
             spd = np.full(N, cfg.assumed_speed)
         reach = cfg.carrot_speed * cfg.horizon * cfg.dt
-        goal_pt = carrot(o.robot_position, subgoal(o.robot_position, o.robot_goal, door), reach)
+        goal_pt = carrot_on_route(o.robot_position, route(o.robot_position, o.robot_goal, door),
+                                  reach)
         key = StructureKey(
             horizon=cfg.horizon, n_orca=len(orca), n_cv=len(cv),
             n_segments=int(o.obstacles.reshape(-1, 2, 2).shape[0]),
