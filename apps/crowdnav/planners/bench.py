@@ -78,14 +78,16 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     out["success_rate"] = float(np.mean([m.success for m in metrics]))
     out["collision_steps"] = int(sum(m.collision_steps for m in metrics))
     out["steps"] = int(sum(m.total_steps for m in metrics))
-    out["config"] = {"strategy": planner.config.strategy, "backend": planner.config.backend,
+    out["config"] = {"solve_mode": planner.config.solve_mode,
+                     "strategy": planner.config.strategy, "backend": planner.config.backend,
                      "compile": planner.config.compile, "sigma": list(planner.config.sigma)}
     if baseline_solves and results:
-        inst = [r.info["instance"] for r in results if "instance" in r.info]
+        recs = [r for r in results if "instance" in r.info]
+        inst = [r.info["instance"] for r in recs]
         rng = np.random.default_rng(0)
         pick = rng.choice(len(inst), size=min(baseline_solves, len(inst)), replace=False)
         baselines: dict[int, OptiBaseline] = {}
-        bt, agree, both = [], 0, 0
+        bt, agree, both, agree_d, both_d = [], 0, 0, 0, 0
         for i in sorted(pick):
             b, p, w0 = inst[i]
             if id(b) not in baselines:
@@ -93,14 +95,19 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
             bl_solver = baselines[id(b)]
             w_b, ok_b, dt_b = bl_solver.solve(p, w0)
             bt.append(dt_b * 1e3)
+            # the same penalty MPCC on our solver, and the default (active-set) answer
             fast = b.nlp.solve(p, w0, planner.config.sigma)
             if ok_b and fast.success:
                 both += 1
                 agree += int(np.max(np.abs(w_b[:2] - fast.w[:2])) <= 1e-3)
+            if ok_b and recs[i].branch == "solver":
+                both_d += 1
+                agree_d += int(np.max(np.abs(w_b[:2] - recs[i].controls[0])) <= 1e-3)
         out["baseline_median_ms"] = float(np.median(bt))
         out["baseline_p95_ms"] = float(np.percentile(bt, 95))
         out["baseline_solves"] = len(bt)
         out["first_control_agreement"] = None if not both else agree / both
+        out["first_control_agreement_default"] = None if not both_d else agree_d / both_d
         out["speedup_median"] = out["baseline_median_ms"] / out["median_ms"]
     return out
 
