@@ -68,9 +68,13 @@ deadlocked in the doorway with 5 collision steps)."""
 def test_mpc_cvmm_runs_and_is_reported(scenario_set):
     results, m, terminated = _episode("mpc-cvmm", scenario_set, 40)
     _check_limits(results)
-    assert len(results) > 0
-    # no assertion on success: MPC-CVMM's outcome is reported in docs/planner.md
     assert all(r.predictions.shape == (3, 4, 2) for r in results)
+    # What our runs show (docs/planner.md): unlike the paper's Figs. 5 and 6, MPC-CVMM gets
+    # through both (blocked-goal in 18 steps, doorway-blocked in 22, no contact): our humans
+    # are ORCA agents that yield to the robot's actual motion, so constant-velocity planning
+    # is not punished by a human who holds its line.
+    assert terminated and m.success
+    assert m.collision_steps == 0
 
 
 @pytest.mark.parametrize("force", ["failure", "timeout"])
