@@ -83,7 +83,7 @@ def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
 
 def _planner_config(args: argparse.Namespace) -> dict:
     cfg = {}
-    for name in ("strategy", "backend"):
+    for name in ("strategy", "backend", "solve_mode"):
         if getattr(args, name, None):
             cfg[name] = getattr(args, name)
     if getattr(args, "compile", None) is not None:
@@ -125,8 +125,11 @@ def _add_solver_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--strategy", choices=["penalty", "scholtes", "direct", "fischer_burmeister"])
     p.add_argument("--backend", choices=["ipopt", "sqpmethod", "fatrop"])
     p.add_argument("--sigma", type=float, nargs="+", help="relaxation values, in order")
+    p.add_argument("--solve-mode", choices=["mpcc", "active_set"],
+                   help="mpcc: the penalty MPCC (default, the IPOPT answer); active_set: the "
+                        "warm start's lower-level branch first (faster, a branch-local answer)")
     p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
-                   help="generate C code and compile it with gcc (cached on disk)")
+                   help="compile the ORCA half-plane kernels with gcc (cached on disk)")
     p.add_argument("--neighbours", type=int, default=None,
                    help="model only the K nearest humans with ORCA lower levels")
 

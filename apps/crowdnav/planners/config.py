@@ -56,10 +56,11 @@ class PlannerConfig:
     robot_orca_time_horizon: float = 1.0
     """Time horizon of the robot's own ORCA policy in the warm start."""
     # --- solver ---
-    solve_mode: str = "active_set"
-    """"active_set": solve on the warm start's lower-level active sets (a smooth NLP, exact
-    complementarity), re-branching biactive pairs up to ``active_set_rounds`` times, and the
-    penalty MPCC only if that fails; "mpcc": the penalty MPCC (``strategy``) directly."""
+    solve_mode: str = "mpcc"
+    """"mpcc" (default): the penalty MPCC (``strategy``), the same answer as plain IPOPT on the
+    same problem. "active_set": first the MPCC on the warm start's lower-level branch (a smooth
+    NLP, exact complementarity; ~2x faster, but a branch-local answer), re-branching biactive
+    pairs up to ``active_set_rounds`` times, and the penalty MPCC only if that fails."""
     active_set_rounds: int = 0
     """Re-branching rounds after the first active-set solve (each ~10 IPOPT iterations; on 20
     recorded doorway states 0 rounds: median 37 ms, 1 round: 60 ms, same success)."""

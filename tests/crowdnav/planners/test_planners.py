@@ -51,17 +51,16 @@ def test_blocked_goal_sicnav_p_reaches_goal():
     assert np.mean([r.branch == "solver" for r in results]) > 0.5
 
 
-def test_doorway_blocked_sicnav_p_reaches_goal():
-    results, m, terminated = _episode("sicnav-p", "doorway-blocked", 70)
+@pytest.mark.parametrize(("solve_mode", "collision_steps"), [("mpcc", 1), ("active_set", 0)])
+def test_doorway_blocked_sicnav_p_reaches_goal(solve_mode, collision_steps):
+    """What our runs show (docs/planner.md): with the default penalty MPCC the walker brushes
+    the robot for one step while it waits beside the door (34 steps to the goal); the
+    active-set solve passes without contact (22 steps). Before the route carrot (through the
+    door, not to its centre) the robot deadlocked in the doorway."""
+    results, m, terminated = _episode("sicnav-p", "doorway-blocked", 70, solve_mode=solve_mode)
     _check_limits(results)
     assert terminated and m.success
-    assert m.collision_steps <= COLLISION_STEPS_DOORWAY_BLOCKED
-
-
-COLLISION_STEPS_DOORWAY_BLOCKED = 0
-"""What our runs show (see docs/planner.md): since the active-set solve, SICNav-p waits beside
-the door and passes after the walkers without contact (before it, in penalty-MPCC mode, it
-deadlocked in the doorway with 5 collision steps)."""
+    assert m.collision_steps <= collision_steps
 
 
 @pytest.mark.parametrize("scenario_set", ["blocked-goal", "doorway-blocked"])
