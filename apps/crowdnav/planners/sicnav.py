@@ -78,6 +78,7 @@ CACHE_SIZE = 16
 
 def _built(key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits) -> _Built:
     ck = (key, cfg.strategy, cfg.backend, cfg.compile, cfg.side_slacks, cfg.tol, cfg.max_iter,
+          cfg.time_budget,
           repr(sorted(cfg.nlp_options.items())))
     if ck in _CACHE:
         _CACHE.move_to_end(ck)
@@ -218,7 +219,8 @@ class SICNavPlanner:
             out = None
             if cfg.solve_mode == "active_set" and nlp.has_active_set_solve:
                 out = nlp.solve_active_set(p, start[1], cfg.active_set_rounds, deadline)
-            if out is None or not out.success:
+            past = deadline is not None and time.perf_counter() > deadline
+            if (out is None or not out.success) and not past:
                 tried = out.iterations if out is not None else 0
                 out = nlp.solve(p, start[1], cfg.sigma, deadline)
                 out.iterations += tried

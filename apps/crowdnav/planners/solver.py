@@ -84,6 +84,10 @@ def _ipopt_options(cfg: PlannerConfig) -> dict[str, Any]:
 def backend_options(cfg: PlannerConfig) -> dict[str, Any]:
     if cfg.backend == "ipopt":
         opts = {**FAST_IPOPT, **_ipopt_options(cfg)}
+        if cfg.time_budget is not None:
+            # IPOPT stops itself at the budget, so a planner call is bounded (the cascade then
+            # takes the warm start); the warm start and certificate add a few ms
+            opts["ipopt.max_wall_time"] = float(cfg.time_budget)
     elif cfg.backend == "sqpmethod":
         opts = {"max_iter": cfg.max_iter, "tol_pr": cfg.tol, "tol_du": cfg.tol,
                 "min_step_size": 1e-12}

@@ -86,6 +86,16 @@ def test_forced_failures_brake_safely_and_episode_continues(force):
     _check_limits(results)
 
 
+def test_tiny_time_budget_stops_ipopt_and_falls_back():
+    env = _env()
+    planner = make_planner("sicnav-p", time_budget=1e-3)
+    results, info, terminated = run_episode(planner, env, 0, 4)
+    assert len(results) == 4
+    assert all(r.branch in ("warm_start", "shifted", "brake") for r in results)
+    assert all(r.status != "Solve_Succeeded" for r in results)  # IPOPT was cut short
+    _check_limits(results)
+
+
 def test_warm_start_failure_falls_to_shifted_then_brake(monkeypatch):
     env = _env()
     planner = make_planner("sicnav-p")
