@@ -79,6 +79,7 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     out["collision_steps"] = int(sum(m.collision_steps for m in metrics))
     out["steps"] = int(sum(m.total_steps for m in metrics))
     out["config"] = {"solve_mode": planner.config.solve_mode,
+                     "interactive_neighbours": planner.config.interactive_neighbours,
                      "strategy": planner.config.strategy, "backend": planner.config.backend,
                      "compile": planner.config.compile, "sigma": list(planner.config.sigma)}
     if baseline_solves and results:
