@@ -57,10 +57,13 @@ class PlannerConfig:
     """Time horizon of the robot's own ORCA policy in the warm start."""
     # --- solver ---
     solve_mode: str = "mpcc"
-    """"mpcc" (default): the penalty MPCC (``strategy``), the same answer as plain IPOPT on the
-    same problem. "active_set": first the MPCC on the warm start's lower-level branch (a smooth
-    NLP, exact complementarity; ~2x faster, but a branch-local answer), re-branching biactive
-    pairs up to ``active_set_rounds`` times, and the penalty MPCC only if that fails."""
+    """Which solve comes first. "mpcc" (default): the penalty MPCC (``strategy``), the same
+    answer as plain IPOPT on the same problem. "active_set": the MPCC on the warm start's
+    lower-level branch (a smooth NLP, exact complementarity; 2-10x faster and far more often
+    converged at T = 8, but a branch-local answer), re-branching biactive pairs up to
+    ``active_set_rounds`` times. With ``fallback_solve`` the other one runs when the first
+    fails, before the cascade falls back to the warm start."""
+    fallback_solve: bool = True
     active_set_rounds: int = 0
     """Re-branching rounds after the first active-set solve (each ~10 IPOPT iterations; on 20
     recorded doorway states 0 rounds: median 37 ms, 1 round: 60 ms, same success)."""

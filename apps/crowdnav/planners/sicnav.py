@@ -216,14 +216,7 @@ class SICNavPlanner:
             out = SolveOutcome(start[1], False, "forced_failure", 0, math.inf, math.inf,
                                math.inf, 0.0)
         else:
-            out = None
-            if cfg.solve_mode == "active_set" and nlp.has_active_set_solve:
-                out = nlp.solve_active_set(p, start[1], cfg.active_set_rounds, deadline)
-            past = deadline is not None and time.perf_counter() > deadline
-            if (out is None or not out.success) and not past:
-                tried = out.iterations if out is not None else 0
-                out = nlp.solve(p, start[1], cfg.sigma, deadline)
-                out.iterations += tried
+            out = self._solve(nlp, p, start[1], deadline)
             if cfg.force == "timeout":
                 out.status, out.success = "forced_timeout", False
         solve_time = time.perf_counter() - t_solve
@@ -261,6 +254,30 @@ class SICNavPlanner:
                   "w": w_use, "scene": scene},
         )
         return res
+
+    def _solve(self, nlp, p: np.ndarray, w0: np.ndarray, deadline: float | None):
+        """The configured solve order: "mpcc" tries the penalty MPCC, then (if it fails) the
+        active-set solve; "active_set" the other way round. Stops at the deadline."""
+        cfg = self.config
+        tries = ["mpcc", "active_set"] if cfg.solve_mode == "mpcc" else ["active_set", "mpcc"]
+        if not (cfg.fallback_solve and nlp.has_active_set_solve):
+            tries = tries[:1]
+        out, iters = None, 0
+        for kind in tries:
+            if out is not None and deadline is not None and time.perf_counter() > deadline:
+                break
+            if kind == "mpcc":
+                out = nlp.solve(p, w0, cfg.sigma, deadline)
+            elif nlp.has_active_set_solve:
+                out = nlp.solve_active_set(p, w0, cfg.active_set_rounds, deadline)
+            else:
+                continue
+            iters += out.iterations
+            out.iterations = iters
+            out.status = f"{kind}: {out.status}"
+            if out.success:
+                break
+        return out
 
     def _brake_result(self, o: Observation, status: str) -> PlanResult:
         cfg = self.config

@@ -92,7 +92,7 @@ def test_tiny_time_budget_stops_ipopt_and_falls_back():
     results, info, terminated = run_episode(planner, env, 0, 4)
     assert len(results) == 4
     assert all(r.branch in ("warm_start", "shifted", "brake") for r in results)
-    assert all(r.status != "Solve_Succeeded" for r in results)  # IPOPT was cut short
+    assert all("Solve_Succeeded" not in r.status for r in results)  # IPOPT was cut short
     _check_limits(results)
 
 
