@@ -186,3 +186,26 @@ def test_fifty_doorway_scenarios_n3():
     assert success >= 0.98
     assert coll <= 0.01
     assert not math.isnan(coll)
+
+
+def test_planner_works_without_gcc(monkeypatch, caplog):
+    """No compiler: the kernels run in CasADi's VM, with a warning, and give the same plan."""
+    from crowdnav.planners import sicnav
+
+    import bilevel.kernels as kernels
+
+    def no_gcc(*args, **kwargs):
+        raise RuntimeError("compiling kernels failed: gcc: not found")
+
+    env = _env()
+    obs, info = env.reset(options={"scenario": 0})
+    compiled = make_planner("sicnav-p")
+    compiled(obs, info)
+    monkeypatch.setattr(kernels, "compile_functions", no_gcc)
+    monkeypatch.setattr(sicnav, "_CACHE", type(sicnav._CACHE)())
+    with caplog.at_level("WARNING"):
+        vm = make_planner("sicnav-p")
+        vm(obs, info)
+    assert any("kernel compilation failed" in r.message for r in caplog.records)
+    assert vm.last.branch == compiled.last.branch == "solver"
+    np.testing.assert_allclose(vm.last.controls, compiled.last.controls, atol=1e-8)
