@@ -51,16 +51,16 @@ def test_blocked_goal_sicnav_p_reaches_goal():
     assert np.mean([r.branch == "solver" for r in results]) > 0.5
 
 
-@pytest.mark.parametrize(("solve_mode", "collision_steps"), [("mpcc", 1), ("active_set", 0)])
-def test_doorway_blocked_sicnav_p_reaches_goal(solve_mode, collision_steps):
-    """What our runs show (docs/planner.md): with the default penalty MPCC the walker brushes
-    the robot for one step while it waits beside the door (34 steps to the goal); the
-    active-set solve passes without contact (22 steps). Before the route carrot (through the
-    door, not to its centre) the robot deadlocked in the doorway."""
+@pytest.mark.parametrize("solve_mode", ["mpcc", "active_set"])
+def test_doorway_blocked_sicnav_p_reaches_goal(solve_mode):
+    """What our runs show (docs/planner.md): the robot waits beside the door and passes after
+    the walkers without contact (19 steps by default, 22 with the active-set solve first).
+    The penalty MPCC alone (no second solve) brushed a walker for one step; before the route
+    carrot (through the door, not to its centre) the robot deadlocked in the doorway."""
     results, m, terminated = _episode("sicnav-p", "doorway-blocked", 70, solve_mode=solve_mode)
     _check_limits(results)
     assert terminated and m.success
-    assert m.collision_steps <= collision_steps
+    assert m.collision_steps == 0
 
 
 @pytest.mark.parametrize("scenario_set", ["blocked-goal", "doorway-blocked"])
