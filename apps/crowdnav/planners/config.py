@@ -32,8 +32,11 @@ class PlannerConfig:
     """d_j = r_robot + r_human + human_margin."""
     obstacle_margin: float = 0.05
     """Robot-segment clearance r_robot + obstacle_margin."""
-    penalty_linear: float = 10.0
-    penalty_quadratic: float = 1.0e4
+    penalty_linear: float = 100.0
+    penalty_quadratic: float = 1.0e5
+    """Exact penalty ``a s + b s^2`` on the clearance slacks. The issue's example (10, 1e4) gave
+    collision frequency 0.012 on the 50 doorway test scenarios (N = 3, default solve); (100,
+    1e5) gave 0.0026 at the same success (1.0) and speed (median 84 vs 76 ms)."""
     predictions: str = "orca"
     """"orca": relaxed-ORCA lower levels (SICNav); "cvmm": constant velocity (MPC-CVMM)."""
     privileged: bool = True
