@@ -180,6 +180,8 @@ class MPCCSolver:
         polish_rounds: after the first active-set polish, at most this many rounds that move
             biactive pairs whose multiplier shows a descent direction to the other branch
             (0 = the original single polish).
+        compile_kernels: with kernels declared (`BilevelProblem.kernel`), compile their
+            derivatives to C (gcc, cached); without, they are still assembled per kernel.
     """
 
     def __init__(
@@ -193,6 +195,7 @@ class MPCCSolver:
         *,
         ipopt_profile: str = "warm",
         polish_rounds: int = 3,
+        compile_kernels: bool = False,
     ) -> None:
         t0 = time.perf_counter()
         if ipopt_profile not in IPOPT_PROFILES:
@@ -208,8 +211,13 @@ class MPCCSolver:
         self.canonical: CanonicalMPCC = mpcc.canonical()
         self.relaxed: RelaxedNLP = self.strategy.relax(self.canonical)
         self._nlp_options = dict(nlp_options or {})
+        # kernels (if declared) keep their structure in every NLP built here: the row and
+        # variable positions survive canonical(), relax() and the polish NLP's extra rows
+        self._kernel_args = {"kernels": mpcc.meta.get("kernels") or None,
+                             "compile_kernels": bool(compile_kernels)}
         self.solver = build_nlp_solver(
-            self.relaxed, nlp, self._nlp_options, name=f"{mpcc.name}_{strategy}"
+            self.relaxed, nlp, self._nlp_options, name=f"{mpcc.name}_{strategy}",
+            **self._kernel_args,
         )
         self._warm_solver: ca.Function | None = None
         cm = self.canonical
@@ -233,7 +241,8 @@ class MPCCSolver:
         if self._warm_solver is None:
             opts = {**WARM_IPOPT_OPTIONS, **self._nlp_options}
             self._warm_solver = build_nlp_solver(
-                self.relaxed, self.backend, opts, name=f"{self.mpcc.name}_warm"
+                self.relaxed, self.backend, opts, name=f"{self.mpcc.name}_warm",
+                **self._kernel_args,
             )
         return self._warm_solver
 
@@ -254,7 +263,8 @@ class MPCCSolver:
                 extra_x0=np.zeros(0),
             )
             self._polish_solver = build_nlp_solver(
-                nlp, self.backend, self._nlp_options, name=f"{self.mpcc.name}_polish"
+                nlp, self.backend, self._nlp_options, name=f"{self.mpcc.name}_polish",
+                **self._kernel_args,
             )
         return self._polish_solver
 
@@ -334,6 +344,7 @@ class MPCCSolver:
             self._portfolio[name] = MPCCSolver(
                 self.mpcc, name, self.backend, None, self._nlp_options, self.feas_tol,
                 ipopt_profile=self.ipopt_profile, polish_rounds=self.polish_rounds,
+                compile_kernels=self._kernel_args["compile_kernels"],
             )  # fmt: skip
         return self._portfolio[name]
 

@@ -107,3 +107,28 @@ def test_kernel_declaration_errors_name_the_problem():
     two_out = ca.Function("two", [ca.SX.sym("a", 2)], [ca.SX(1), ca.SX(2)])
     with pytest.raises(DeclarationError, match="one input and one output"):
         prob.kernel(two_out, [x[0:2]], name="two")
+
+
+def test_mpcc_solver_uses_kernels_and_gets_the_same_result():
+    """A bilevel problem whose lower-level parameter comes from a kernel: MPCCSolver with the
+    kernel's assembled derivatives and without them (flat) reach the same point."""
+    import dataclasses
+
+    a = ca.SX.sym("a", 2)
+    K = ca.Function("wave", [a], [ca.sin(a[0]) + 0.5 * a[1] ** 2])
+    y = ca.SX.sym("y")
+    q = ca.SX.sym("q")
+    ll = bl.ConvexLowerLevel(variables=y, parameters=q, objective=(y - q) ** 2,
+                             inequalities=[-y], name="clip")
+    prob = bl.BilevelProblem(name="kernel_bilevel")
+    x = prob.variable("x", 2, lb=-2, ub=2)
+    (z,) = prob.kernel(K, [ca.vertcat(x[0], x[1])], name="wave")
+    h = prob.add_lower_level(ll, parameters=z)
+    prob.minimize((h.y[0] - 0.7) ** 2 + 0.1 * ca.sumsqr(x))
+    m = prob.to_mpcc()
+    flat = dataclasses.replace(m, meta={})
+    res_k = bl.MPCCSolver(m, "scholtes").solve(w0=np.full(m.n_w, 0.3))
+    res_f = bl.MPCCSolver(flat, "scholtes").solve(w0=np.full(m.n_w, 0.3))
+    assert res_k.success and res_f.success
+    np.testing.assert_allclose(res_k.w, res_f.w, atol=1e-6)
+    assert res_k.objective == pytest.approx(res_f.objective, abs=1e-8)
