@@ -22,6 +22,7 @@ import hashlib
 import logging
 import os
 import subprocess
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -108,8 +109,26 @@ def _selection(args: ca.SX, x: ca.SX, p: ca.SX, name: str):
                 "decision variables; lift it to a variable first"
             )
         var[r], coef[r] = int(c), float(nz[k])
-    rest = ca.substitute(args, x, ca.DM.zeros(x.numel()))  # exact: args are affine in x
-    return var, coef, ca.Function(f"{name}_const", [p], [rest])
+    rest = ca.substitute(args, x, ca.DM.zeros(x.numel()))
+    const = ca.Function(f"{name}_const", [p], [rest])
+    # the split must reproduce the arguments: floor(x), sign(x) or an if_else on x have a zero
+    # (or structurally zero) derivative but are not parameter expressions
+    full = ca.Function(f"{name}_args", [x, p], [args])
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        xv, pv = rng.normal(size=int(x.numel())) * 3.0, rng.normal(size=int(p.numel()))
+        split = np.array(const(pv)).ravel() + np.where(var >= 0, coef * xv[np.maximum(var, 0)],
+                                                       0.0)
+        bad = np.flatnonzero(~np.isclose(np.array(full(xv, pv)).ravel(), split, rtol=1e-9,
+                                         atol=1e-9))
+        if bad.size:
+            e = int(bad[0])
+            raise DeclarationError(
+                f"kernel {name!r}: argument entry {e} ({args[e]}) is not a decision variable "
+                "(times a constant) or a parameter expression (it depends on the variables "
+                "through a non-differentiable operation); lift it to a variable first"
+            )
+    return var, coef, const
 
 
 @dataclass
@@ -153,14 +172,15 @@ def compile_functions(functions: list[ca.Function], tag: str, cache_dir: Path | 
     name = f"{tag}_{h.hexdigest()[:16]}"
     so = cache / f"{name}.so"
     if not so.exists():
-        gen = ca.CodeGenerator(f"{name}_{os.getpid()}.c", {"with_header": False})
+        tmp_tag = f"{os.getpid()}_{threading.get_ident()}"  # unique per process and thread
+        gen = ca.CodeGenerator(f"{name}_{tmp_tag}.c", {"with_header": False})
         for k, f in enumerate(functions):
             gen.add(f)
             if k < with_jacobians:
                 gen.add(f.jacobian())  # "jac_<name>": lets CasADi differentiate the external
-        c_file = cache / f"{name}_{os.getpid()}.c"
+        c_file = cache / f"{name}_{tmp_tag}.c"
         gen.generate(str(cache) + os.sep)
-        tmp = cache / f"{name}_{os.getpid()}.so"
+        tmp = cache / f"{name}_{tmp_tag}.so"
         try:
             subprocess.run(["gcc", "-fPIC", "-shared", *flags, str(c_file), "-o", str(tmp)],
                            check=True, capture_output=True, text=True)
@@ -293,7 +313,7 @@ def structured_derivatives(x: ca.SX, p: ca.SX, f: ca.SX, g: ca.SX, kernels: list
                 sp, Pm = _scatter((n_x, n_x), r, c, w[ok])
                 Pfull = _sparse(np.arange(int(ok.sum())), (kk2 * nnz + q)[ok], 1.0,
                                 (int(ok.sum()), nnz * m))
-                H_mx += ca.sparsity_cast(ca.mtimes(ca.mtimes(Pm, Pfull), HB.nz[:]), sp)
+                H_mx += ca.sparsity_cast(ca.mtimes(ca.mtimes(Pm, Pfull), ca.vec(HB.nz[:])), sp)
     jac_g = ca.Function("nlp_jac_g", [X, P], [g_mx, J_mx], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = ca.Function("nlp_hess_l", [X, P, LF, LG], [ca.triu(H_mx)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])

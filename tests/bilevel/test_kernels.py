@@ -132,3 +132,30 @@ def test_mpcc_solver_uses_kernels_and_gets_the_same_result():
     assert res_k.success and res_f.success
     np.testing.assert_allclose(res_k.w, res_f.w, atol=1e-6)
     assert res_k.objective == pytest.approx(res_f.objective, abs=1e-8)
+
+
+def test_scalar_input_kernel_with_several_columns():
+    a = ca.SX.sym("a")
+    K = ca.Function("cube", [a], [a**3])
+    prob = bl.BilevelProblem(name="scalar")
+    x = prob.variable("x", 3)
+    zs = prob.kernel(K, [x[0], -x[1], x[2]], name="cubes")
+    prob.minimize(ca.sumsqr(ca.vertcat(*zs)) + ca.sumsqr(x))
+    m = prob.to_mpcc()
+    st = structured_derivatives(m.w, m.p, m.f, m.g, m.meta["kernels"])
+    lf, lg = ca.SX.sym("lf"), ca.SX.sym("lg", m.g.numel())
+    flat_h = ca.Function("fh", [m.w, m.p, lf, lg],
+                         [ca.triu(ca.hessian(lf * m.f + ca.dot(lg, m.g), m.w)[0])])
+    w, lam = np.linspace(-1, 1, m.n_w), np.linspace(0.5, -0.5, m.n_g)
+    np.testing.assert_allclose(ca.densify(st.hess_lag(w, [], 1.0, lam)).full(),
+                               ca.densify(flat_h(w, [], 1.0, lam)).full(), atol=1e-12)
+
+
+def test_non_differentiable_dependence_on_variables_is_rejected():
+    K = _toy_kernel()
+    prob = bl.BilevelProblem(name="floor")
+    x = prob.variable("x", 2)
+    prob.kernel(K, [ca.vertcat(ca.floor(x[0]), x[1], 1.0)], name="floored")
+    m = prob.to_mpcc()
+    with pytest.raises(DeclarationError, match="non-differentiable operation"):
+        structured_derivatives(m.w, m.p, m.f, m.g, m.meta["kernels"])

@@ -81,7 +81,8 @@ class PlannerConfig:
     tol: float = 1e-6
     max_iter: int = 200
     time_budget: float | None = None
-    """Seconds per planner call (None: no budget); a late solve falls back to the warm start."""
+    """Seconds per planner call (None: no budget); a late solve falls back to the warm start.
+    Passed to IPOPT as max_wall_time per solve, so a call takes at most about twice this."""
     obstacle_range_cutoff: bool = False
     """Model RVO2's obstacle range (segments beyond ``tau_obst v_max + r`` add no line): exact,
     but the rows jump there. False keeps the lines (continuous, an approximation the

@@ -78,7 +78,7 @@ CACHE_SIZE = 16
 
 def _built(key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits) -> _Built:
     ck = (key, cfg.strategy, cfg.backend, cfg.compile, cfg.side_slacks, cfg.tol, cfg.max_iter,
-          cfg.time_budget,
+          cfg.time_budget, cfg.sigma, cfg.comp_tol,
           repr(sorted(cfg.nlp_options.items())))
     if ck in _CACHE:
         _CACHE.move_to_end(ck)
@@ -260,7 +260,9 @@ class SICNavPlanner:
         active-set solve; "active_set" the other way round. Stops at the deadline."""
         cfg = self.config
         tries = ["mpcc", "active_set"] if cfg.solve_mode == "mpcc" else ["active_set", "mpcc"]
-        if not (cfg.fallback_solve and nlp.has_active_set_solve):
+        if not nlp.has_active_set_solve:  # e.g. side_slacks=False: only the penalty MPCC
+            tries = ["mpcc"]
+        elif not cfg.fallback_solve:
             tries = tries[:1]
         out, iters = None, 0
         for kind in tries:
@@ -268,10 +270,8 @@ class SICNavPlanner:
                 break
             if kind == "mpcc":
                 out = nlp.solve(p, w0, cfg.sigma, deadline)
-            elif nlp.has_active_set_solve:
-                out = nlp.solve_active_set(p, w0, cfg.active_set_rounds, deadline)
             else:
-                continue
+                out = nlp.solve_active_set(p, w0, cfg.active_set_rounds, deadline)
             iters += out.iterations
             out.iterations = iters
             out.status = f"{kind}: {out.status}"

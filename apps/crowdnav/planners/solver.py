@@ -85,8 +85,9 @@ def backend_options(cfg: PlannerConfig) -> dict[str, Any]:
     if cfg.backend == "ipopt":
         opts = {**FAST_IPOPT, **_ipopt_options(cfg)}
         if cfg.time_budget is not None:
-            # IPOPT stops itself at the budget, so a planner call is bounded (the cascade then
-            # takes the warm start); the warm start and certificate add a few ms
+            # IPOPT stops itself at the budget (options are fixed at build time, so each solve
+            # gets the whole budget; the second solve only starts before the deadline: a call
+            # takes at most about twice the budget, and a late answer is not used)
             opts["ipopt.max_wall_time"] = float(cfg.time_budget)
     elif cfg.backend == "sqpmethod":
         opts = {"max_iter": cfg.max_iter, "tol_pr": cfg.tol, "tol_du": cfg.tol,
@@ -171,7 +172,7 @@ class MPCCNLP:
         z = np.clip(self.cm.lift_w(w0, p), nlp.lbx[: nlp.n_z], nlp.ubx[: nlp.n_z])
         x = nlp.x0(z)
         g_fixed = x[gi] <= x[hi]  # G = 0 where G is the smaller side
-        best, iters = None, 0
+        best, iters, status = None, 0, "not_solved"
         for r in range(rounds + 1):
             if r and deadline is not None and time.perf_counter() > deadline:
                 break
@@ -182,6 +183,7 @@ class MPCCNLP:
                               lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
             st = self.solver.stats()
             iters += int(st.get("iter_count", 0))
+            status = str(st.get("return_status", ""))
             x_new = np.array(sol["x"]).ravel()
             if not (st.get("success") and np.all(np.isfinite(x_new))):
                 break
@@ -201,8 +203,8 @@ class MPCCNLP:
                 break
             g_fixed = np.where(flip, ~g_fixed, g_fixed)
         if best is None:
-            best = SolveOutcome(np.array(w0, float), False, "active_set_failed", iters, np.inf,
-                                np.inf, np.inf, 0.0)
+            best = SolveOutcome(np.array(w0, float), False, status, iters, np.inf, np.inf,
+                                np.inf, 0.0)
         best.iterations = iters
         best.time_s = time.perf_counter() - t0
         return best

@@ -209,3 +209,13 @@ def test_planner_works_without_gcc(monkeypatch, caplog):
     assert any("kernel compilation failed" in r.message for r in caplog.records)
     assert vm.last.branch == compiled.last.branch == "solver"
     np.testing.assert_allclose(vm.last.controls, compiled.last.controls, atol=1e-8)
+
+
+def test_active_set_mode_without_side_slacks_solves_the_penalty_mpcc():
+    """No side slacks means no active-set solve: the planner must still solve (not brake)."""
+    env = _env()
+    obs, info = env.reset(options={"scenario": 0})
+    planner = make_planner("sicnav-p", solve_mode="active_set", side_slacks=False)
+    planner(obs, info)
+    assert planner.last.branch == "solver"
+    assert planner.last.status.startswith("mpcc:")
