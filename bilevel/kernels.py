@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import DeclarationError
+from .symbols import single_variable_terms
 
 log = logging.getLogger(__name__)
 
@@ -86,30 +87,21 @@ def check_kernel_function(fun: ca.Function, name: str) -> None:
 def _selection(args: ca.SX, x: ca.SX, p: ca.SX, name: str):
     """Split ``args = diag(coef) x[var] + c(p)``: per entry the variable index (-1: none), its
     coefficient, and the function c(p). Raises if an entry is not of that form."""
-    n = int(args.numel())
-    jac = ca.jacobian(args, x)
-    sp = jac.sparsity()
-    rows = np.array(sp.row(), dtype=int)
-    cols = np.array(sp.get_col(), dtype=int)
-    counts = np.bincount(rows, minlength=n)
-    if counts.size and counts.max(initial=0) > 1:
+    var, coef, counts, rest = single_variable_terms(args, x)
+    if np.any(counts > 1):
         e = int(np.flatnonzero(counts > 1)[0])
         raise DeclarationError(
             f"kernel {name!r}: argument entry {e} ({args[e]}) depends on several decision "
             "variables; lift it to a variable first (each entry must be one variable or a "
             "parameter expression)"
         )
-    nz = jac.nonzeros()
-    var = np.full(n, -1, dtype=int)
-    coef = np.zeros(n)
-    for k, (r, c) in enumerate(zip(rows, cols, strict=True)):
-        if not nz[k].is_constant():
-            raise DeclarationError(
-                f"kernel {name!r}: argument entry {int(r)} ({args[int(r)]}) is nonlinear in the "
-                "decision variables; lift it to a variable first"
-            )
-        var[r], coef[r] = int(c), float(nz[k])
-    rest = ca.substitute(args, x, ca.DM.zeros(x.numel()))
+    if np.any((counts == 1) & (var < 0)):
+        e = int(np.flatnonzero((counts == 1) & (var < 0))[0])
+        raise DeclarationError(
+            f"kernel {name!r}: argument entry {e} ({args[e]}) is nonlinear in the "
+            "decision variables; lift it to a variable first"
+        )
+    coef = np.where(var >= 0, coef, 0.0)
     const = ca.Function(f"{name}_const", [p], [rest])
     # the split must reproduce the arguments: floor(x), sign(x) or an if_else on x have a zero
     # (or structurally zero) derivative but are not parameter expressions

@@ -23,7 +23,13 @@ import casadi as ca
 import numpy as np
 
 from .errors import DeclarationError, MPCCFormatError
-from .symbols import as_bounds, as_expression_vector, as_symbol_vector, check_depends_only_on
+from .symbols import (
+    as_bounds,
+    as_expression_vector,
+    as_symbol_vector,
+    check_depends_only_on,
+    single_variable_terms,
+)
 
 INF = np.inf
 
@@ -325,20 +331,9 @@ class CanonicalMPCC:
 
 def _simple_entries(sides: ca.SX, z: ca.SX) -> np.ndarray:
     """Per entry: is it ``a z_j + c`` with constants a != 0 and c?"""
-    n = int(sides.numel())
-    out = np.zeros(n, dtype=bool)
-    if n == 0:
-        return out
-    jac = ca.jacobian(sides, z)
-    sp = jac.sparsity()
-    rows = np.array(sp.row(), dtype=int)
-    counts = np.bincount(rows, minlength=n)
-    const = ca.substitute(sides, z, ca.DM.zeros(z.numel()))
-    nz = jac.nonzeros()
-    for k, r in enumerate(rows):
-        if counts[r] == 1 and nz[k].is_constant() and const[int(r)].is_constant():
-            out[r] = True
-    return out
+    var, coef, _, rest = single_variable_terms(sides, z)
+    return np.array([var[i] >= 0 and coef[i] != 0.0 and rest[i].is_constant()
+                     for i in range(var.size)], dtype=bool)
 
 
 def _canonicalize(m: MPCC) -> CanonicalMPCC:

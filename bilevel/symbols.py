@@ -88,3 +88,32 @@ def as_bounds(value: object, n: int, default: float, what: str) -> np.ndarray:
     arr[arr >= 1e20] = np.inf
     arr[arr <= -1e20] = -np.inf
     return arr
+
+
+def single_variable_terms(
+    expr: ca.SX, z: ca.SX
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, ca.SX]:
+    """Split each entry of ``expr`` as ``coef * z[var] + rest`` where that is structural.
+
+    Returns ``(var, coef, n_vars, rest)``: per entry the index of the one variable it depends
+    on with a constant coefficient (-1 otherwise), that coefficient (nan where var is -1), the
+    number of variables of z it depends on structurally, and ``rest = expr`` at ``z = 0``
+    (exact for entries affine in z). Shared by sign-bound detection, side slacks, the
+    planner's pair indices and kernel argument selection.
+    """
+    n = int(expr.numel())
+    var = np.full(n, -1, dtype=int)
+    coef = np.full(n, np.nan)
+    if n == 0:
+        return var, coef, np.zeros(0, dtype=int), ca.SX(0, 1)
+    jac = ca.jacobian(expr, z)
+    sp = jac.sparsity()
+    rows = np.array(sp.row(), dtype=int)
+    cols = np.array(sp.get_col(), dtype=int)
+    counts = np.bincount(rows, minlength=n)
+    nz = jac.nonzeros()
+    for k, (r, c) in enumerate(zip(rows, cols, strict=True)):
+        if counts[r] == 1 and nz[k].is_constant():
+            var[r], coef[r] = int(c), float(nz[k])
+    rest = ca.substitute(expr, z, ca.DM.zeros(z.numel()))
+    return var, coef, counts, rest

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import DeclarationError
 from ..mpcc import CanonicalMPCC
+from ..symbols import single_variable_terms
 
 
 @dataclass
@@ -115,27 +116,13 @@ def split_sign_conditions(cm: CanonicalMPCC) -> SignSplit:
     n = int(sides.numel())
     if n == 0:
         return SignSplit(lbz, ubz, ca.SX(0, 1))
-    jac = ca.jacobian(sides, cm.z)
-    sp = jac.sparsity()
-    rows_of_nz = np.array(sp.row(), dtype=int)
-    cols_of_nz = np.array(sp.get_col(), dtype=int)
-    counts = np.bincount(rows_of_nz, minlength=n)
-    first = np.full(n, -1, dtype=int)
-    first[rows_of_nz[::-1]] = np.arange(rows_of_nz.size)[::-1]
-    nz_vals = jac.nonzeros()
-    const_part = ca.substitute(sides, cm.z, ca.DM.zeros(cm.z.numel()))
+    var, coef, _, rest = single_variable_terms(sides, cm.z)
     keep = []
     for i in range(n):
-        if counts[i] != 1:
+        if var[i] < 0 or coef[i] == 0.0 or not rest[i].is_constant():
             keep.append(i)
             continue
-        k = int(first[i])
-        coef = nz_vals[k]
-        c = const_part[i]
-        if not (coef.is_constant() and c.is_constant()):
-            keep.append(i)
-            continue
-        a, cval, j = float(coef), float(c), int(cols_of_nz[k])
+        a, cval, j = coef[i], float(rest[i]), int(var[i])
         if a > 0:
             lbz[j] = max(lbz[j], -cval / a)
         else:

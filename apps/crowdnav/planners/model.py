@@ -283,15 +283,14 @@ class MPCModel:
              ca.vertcat(ca.horzcat(*xs), ca.horzcat(*ys), ca.horzcat(*ths)), human_pos],
         )
         # per-handle offsets
-        self.handle_offsets: list[list[int]] = []
         off = self.n_x
         offsets = {}
         for h in prob.lower_levels:
             offsets[h.name] = off
             off += h.lower_level.n_y + h.lower_level.n_g + h.lower_level.n_h
-        self.handle_offsets = [[offsets[h.name] for h in row] for row in self.handles]
+        self.handle_offsets: list[list[int]] = [[offsets[h.name] for h in row]
+                                                for row in self.handles]
         # the rows (n, rho) of each lower level from its parameters (warm start, certificate)
-        self._rows_fun: dict[int, ca.Function] = {}
         self._ll_params = ca.Function(
             "ll_params", [w, P],
             [ca.horzcat(*[h.parameters for h in prob.lower_levels])] if prob.lower_levels

@@ -26,6 +26,7 @@ import numpy as np
 
 import bilevel as bl
 from bilevel.solve import build_nlp_solver
+from bilevel.symbols import single_variable_terms
 
 from .config import PlannerConfig
 from .model import MPCModel
@@ -193,8 +194,8 @@ class MPCCNLP:
             if not ok or (best is not None and f >= best.objective - 1e-9 * max(1.0, abs(f))):
                 break
             lam_x = np.array(sol["lam_x"]).ravel()
-            best = SolveOutcome(w, True, str(st.get("return_status", "")), iters, f, comp,
-                                viol, 0.0, lam_x, np.array(sol["lam_g"]).ravel(), x_new)
+            best = SolveOutcome(w, True, status, iters, f, comp, viol, 0.0, lam_x,
+                                np.array(sol["lam_g"]).ravel(), x_new)
             x = x_new
             biactive = (np.abs(x[gi]) <= 1e-7) & (np.abs(x[hi]) <= 1e-7)
             fixed_mult = np.where(g_fixed, lam_x[gi], lam_x[hi])
@@ -250,21 +251,9 @@ class MPCCNLP:
 
 def _variable_index(sides: ca.SX, z: ca.SX) -> np.ndarray:
     """Per entry of ``sides``: the index of z it equals (coefficient 1, no constant), else -1."""
-    n = int(sides.numel())
-    out = np.full(n, -1, dtype=int)
-    if n == 0:
-        return out
-    J = ca.jacobian(sides, z)
-    sp = J.sparsity()
-    rows, cols = np.array(sp.row(), dtype=int), np.array(sp.get_col(), dtype=int)
-    counts = np.bincount(rows, minlength=n)
-    nz = J.nonzeros()
-    const = ca.substitute(sides, z, ca.DM.zeros(z.numel()))
-    for k, (r, c) in enumerate(zip(rows, cols, strict=True)):
-        if counts[r] == 1 and nz[k].is_constant() and float(nz[k]) == 1.0 and \
-                const[int(r)].is_zero():
-            out[r] = c
-    return out
+    var, coef, _, rest = single_variable_terms(sides, z)
+    return np.array([var[i] if var[i] >= 0 and coef[i] == 1.0 and rest[i].is_zero() else -1
+                     for i in range(var.size)], dtype=int)
 
 
 class OptiBaseline:
