@@ -269,13 +269,15 @@ class MPCModel:
         where = {w[i].name(): i for i in range(w.numel())}
         self._state_index = np.array([where[lv[i].name()] for i in range(lv.numel())], int)
         self._state_fun = ca.Function("lift_states", [w, P], [ca.vertcat(*lifted_exprs)])
-        kern_idx, kern_expr = [], []
-        for kb in prob.kernels:
-            kern_idx.append(kb.outputs)
-            kern_expr.append(ca.vec(kb.fun.map(kb.m)(kb.arguments)))
-        self._kernel_index = np.concatenate(kern_idx) if kern_idx else np.zeros(0, int)
-        self._kernel_fun = ca.Function("lift_kernels", [w, P], [ca.vertcat(*kern_expr)]
-                                       if kern_expr else [ca.SX(0, 1)])
+        # per step t: the kernel blocks of that step (names end in "_t{t}"), so a rollout
+        # evaluates each step's half-planes once instead of all of them at every step
+        self._kernel_steps: dict[int | None, tuple[np.ndarray, ca.Function]] = {}
+        for t in [None, *range(1, T)]:
+            blocks = [kb for kb in prob.kernels if t is None or kb.name.endswith(f"_t{t}")]
+            idx = np.concatenate([kb.outputs for kb in blocks]) if blocks else np.zeros(0, int)
+            expr = [ca.vec(kb.fun.map(kb.m)(kb.arguments)) for kb in blocks]
+            self._kernel_steps[t] = (idx, ca.Function(
+                f"lift_kernels_{t}", [w, P], [ca.vertcat(*expr) if expr else ca.SX(0, 1)]))
         human_pos = ca.horzcat(*[ca.horzcat(*pos[j]) for j in range(N)]) if N else ca.SX(2, 0)
         self.outputs = ca.Function(
             "outputs", [w, P],
@@ -291,25 +293,31 @@ class MPCModel:
         self.handle_offsets: list[list[int]] = [[offsets[h.name] for h in row]
                                                 for row in self.handles]
         # the rows (n, rho) of each lower level from its parameters (warm start, certificate)
-        self._ll_params = ca.Function(
-            "ll_params", [w, P],
-            [ca.horzcat(*[h.parameters for h in prob.lower_levels])] if prob.lower_levels
-            else [ca.SX(0, 0)],
-        )
+        self._ll_params = {
+            t: ca.Function(f"ll_params_{t}", [w, P], [ca.horzcat(*[h.parameters for h in hs])]
+                           if hs else [ca.SX(0, 0)])
+            for t, hs in [(None, prob.lower_levels)]
+            + [(t, [row[t] for row in self.handles]) for t in range(T)]
+        }
 
-    def fill_lifted(self, w: np.ndarray, p: np.ndarray, passes: int = 1) -> np.ndarray:
+    def fill_lifted(self, w: np.ndarray, p: np.ndarray, passes: int = 1,
+                    step: int | None = None) -> np.ndarray:
         """Set the lifted variables of w (in place) from its controls and lower-level
         velocities: ``passes`` sweeps of the state equations (each fixes one more step of the
-        chain), then the half-plane kernels at those states. Returns w."""
+        chain), then the half-plane kernels at those states: all of them (``step=None``) or
+        step ``step``'s (none for a step without kernels, e.g. 0 or T). Returns w."""
         for _ in range(passes):
             w[self._state_index] = np.array(self._state_fun(w, p)).ravel()
-        if self._kernel_index.size:
-            w[self._kernel_index] = np.array(self._kernel_fun(w, p)).ravel()
+        idx, fun = self._kernel_steps.get(step, (np.zeros(0, int), None))
+        if idx.size:
+            w[idx] = np.array(fun(w, p)).ravel()
         return w
 
-    def lower_level_parameters(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """(n_p, n_lower_levels) parameters of every instance at (w, p), handle order."""
-        return np.array(self._ll_params(w, p))
+    def lower_level_parameters(self, w: np.ndarray, p: np.ndarray,
+                               step: int | None = None) -> np.ndarray:
+        """(n_p, n) parameters at (w, p) of every instance in handle order, or of step
+        ``step``'s instances (human order)."""
+        return np.array(self._ll_params[step](w, p))
 
     def unpack(self, w: np.ndarray, p: np.ndarray):
         """controls (T, 2), robot states (T+1, 3), human positions (N, T+1, 2)."""

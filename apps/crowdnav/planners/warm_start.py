@@ -123,10 +123,8 @@ class Rollout:
         for t in range(T):
             # humans' relaxed ORCA at the state of step t (rows from the MPC's own model)
             if No:
-                m.fill_lifted(w, p)  # states at t and the half-planes there
-                q = m.lower_level_parameters(w, p)
-                idx = [t * No + j for j in range(No)]  # handles are added step-major
-                qs = q[:, idx]
+                m.fill_lifted(w, p, step=t)  # states at t and the half-planes there
+                qs = m.lower_level_parameters(w, p, step=t)
                 normals = np.zeros((No, self.n_lin, 2))
                 rho = np.zeros((No, self.n_lin))
                 agent = np.zeros((No, self.n_lin), bool)
@@ -164,7 +162,7 @@ class Rollout:
                     w[off + 3: off + 3 + n_g] = lam
                 hv[:No] = sol.velocities
             hp = hp + dt * hv
-        m.fill_lifted(w, p, passes=T)
+        m.fill_lifted(w, p, passes=T, step=T)  # the states to T (no half-planes at T)
         fill_slacks(m, w, p)
         return w
 
