@@ -192,15 +192,52 @@ def _sparse(rows, cols, values, shape: tuple[int, int]) -> ca.DM:
     return ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals.tolist()), shape[0], shape[1])
 
 
-def _scatter(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, weights: np.ndarray):
-    """Sparsity of the unique (rows, cols) and the matrix P with ``nz = P @ local`` (sums
-    duplicates, applies the weights)."""
+def _scatter(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
+             local: np.ndarray, n_local: int) -> tuple[ca.Sparsity, ca.DM]:
+    """Sparsity of the unique (rows, cols) and the matrix P with ``nz = P @ v``: triplet k adds
+    ``weights[k] * v[local[k]]`` to its (row, col) nonzero (duplicates summed)."""
     sp = ca.Sparsity.triplet(shape[0], shape[1], rows.tolist(), cols.tolist())
     # CasADi orders nonzeros column-major, so the keys col * n_rows + row are sorted
     keys = np.array(sp.get_col(), dtype=np.int64) * shape[0] + np.array(sp.row(), dtype=np.int64)
     target = np.searchsorted(keys, cols.astype(np.int64) * shape[0] + rows)
-    P = _sparse(target, np.arange(rows.size), weights, (sp.nnz(), rows.size))
-    return sp, P
+    return sp, _sparse(target, local, weights, (sp.nnz(), n_local))
+
+
+def _jacobian_term(jac_vec: ca.MX, rows: np.ndarray, var: np.ndarray, coef: np.ndarray,
+                   m: int, n_a: int, n_o: int, shape: tuple[int, int]) -> ca.MX | None:
+    """``-d fun / d a * coef`` of every instance, placed at (its row, its argument variable);
+    ``jac_vec = vec(jac_f(A))`` (column k n_a + e of instance k, entry e)."""
+    kk, ee, ii = np.meshgrid(np.arange(m), np.arange(n_a), np.arange(n_o), indexing="ij")
+    ent = kk * n_a + ee
+    ok = var[ent] >= 0
+    if not ok.any():
+        return None
+    sp, P = _scatter(shape, rows[kk * n_o + ii][ok], var[ent][ok], -coef[ent][ok],
+                     ((kk * n_a + ee) * n_o + ii)[ok], n_o * n_a * m)
+    return ca.sparsity_cast(ca.mtimes(P, jac_vec), sp)
+
+
+def _hessian_term(hess_nz: ca.MX, block: ca.Sparsity, var: np.ndarray, coef: np.ndarray,
+                  m: int, n_a: int, n_x: int) -> ca.MX | None:
+    """The instances' triu Hessian blocks (nonzeros ``hess_nz``, ``block`` sparsity each)
+    mapped through the selection into the triu of the NLP Hessian."""
+    hr, hc = np.array(block.row(), dtype=int), np.array(block.get_col(), dtype=int)
+    nnz = hr.size
+    if not nnz:
+        return None
+    kk, q = np.meshgrid(np.arange(m), np.arange(nnz), indexing="ij")
+    ei, ej = kk * n_a + hr[q], kk * n_a + hc[q]
+    vi, vj = var[ei], var[ej]
+    ok = (vi >= 0) & (vj >= 0)
+    if not ok.any():
+        return None
+    w = coef[ei] * coef[ej]
+    # an off-diagonal block entry whose two slots hold the same variable lands on the
+    # diagonal twice (H_ij and H_ji)
+    w = np.where((vi == vj) & (hr[q] != hc[q]), 2.0 * w, w)
+    sp, P = _scatter((n_x, n_x), np.minimum(vi, vj)[ok], np.maximum(vi, vj)[ok], w[ok],
+                     (kk * nnz + q)[ok], nnz * m)
+    return ca.sparsity_cast(ca.mtimes(P, hess_nz), sp)
 
 
 @dataclass
@@ -278,34 +315,15 @@ def structured_derivatives(x: ca.SX, p: ca.SX, f: ca.SX, g: ca.SX, kernels: list
         g_mx += ca.mtimes(E_k, X[outs.tolist()] - ca.vec(val_f(A)))
         # Jacobian: +1 on the outputs, -d fun / d a * coef on the argument variables
         J_mx += _sparse(rows, outs, 1.0, (n_g, n_x))
-        kk, ee, ii = np.meshgrid(np.arange(m), np.arange(n_a), np.arange(n_o), indexing="ij")
-        local = (kk * n_a + ee) * n_o + ii  # position in vec(jac_f(A)) (n_o x n_a m)
-        ent = kk * n_a + ee
-        ok = var[ent] >= 0
-        if ok.any():
-            sp, Pm = _scatter((n_g, n_x), rows[kk * n_o + ii][ok], var[ent][ok], -coef[ent][ok])
-            Pfull = _sparse(np.arange(int(ok.sum())), local[ok], 1.0,
-                            (int(ok.sum()), n_o * n_a * m))
-            J_mx += ca.sparsity_cast(ca.mtimes(ca.mtimes(Pm, Pfull), ca.vec(jac_f(A))), sp)
+        term = _jacobian_term(ca.vec(jac_f(A)), rows, var, coef, m, n_a, n_o, (n_g, n_x))
+        if term is not None:
+            J_mx += term
         # Hessian: -sum_i lam_i hess fun_i, mapped back through the selection
         L = -ca.reshape(LG[rows.tolist()], n_o, m)
-        HB = hess_f(A, L)  # n_a x (n_a m), triu blocks
-        hs = d.hess.sparsity_out(0)
-        hr, hc = np.array(hs.row(), dtype=int), np.array(hs.get_col(), dtype=int)
-        nnz = hr.size
-        if nnz:
-            kk2, q = np.meshgrid(np.arange(m), np.arange(nnz), indexing="ij")
-            ei, ej = hr[q], hc[q]
-            vi, vj = var[kk2 * n_a + ei], var[kk2 * n_a + ej]
-            ok = (vi >= 0) & (vj >= 0)
-            if ok.any():
-                w = coef[kk2 * n_a + ei] * coef[kk2 * n_a + ej]
-                w = np.where((vi == vj) & (ei != ej), 2.0 * w, w)
-                r, c = np.minimum(vi, vj)[ok], np.maximum(vi, vj)[ok]
-                sp, Pm = _scatter((n_x, n_x), r, c, w[ok])
-                Pfull = _sparse(np.arange(int(ok.sum())), (kk2 * nnz + q)[ok], 1.0,
-                                (int(ok.sum()), nnz * m))
-                H_mx += ca.sparsity_cast(ca.mtimes(ca.mtimes(Pm, Pfull), ca.vec(HB.nz[:])), sp)
+        term = _hessian_term(ca.vec(hess_f(A, L).nz[:]), d.hess.sparsity_out(0), var, coef, m,
+                             n_a, n_x)
+        if term is not None:
+            H_mx += term
     jac_g = ca.Function("nlp_jac_g", [X, P], [g_mx, J_mx], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = ca.Function("nlp_hess_l", [X, P, LF, LG], [ca.triu(H_mx)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
