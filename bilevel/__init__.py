@@ -7,7 +7,7 @@ certificates that re-solve each lower level independently.
 
 Modules: reformulations/ (reductions with apply / lift / invert and a `Chain`), backends
 (nlpsol / conic factories), homotopy (the relaxation walk), active_set (branch solves with
-re-branching), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
+re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
 Applications use only the names exported here.
 """
 
@@ -41,6 +41,7 @@ from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC, CanonicalMPCC, PairKind, PointAssessment
 from .mpcc_solver import MPCCResult, MPCCSolver, solve_mpcc
 from .problem import BilevelProblem, LowerLevelHandle
+from .realtime import REALTIME_QP_SOLVERS, RealTimeOptions, RealTimeResult, RealTimeSolver
 from .qualification import QualificationReport, check_licq, check_lower_level, check_slater
 from .reformulations import (
     STRATEGIES,
@@ -66,6 +67,7 @@ __all__ = [
     "MPCC",
     "NLP_BACKENDS",
     "QP_BACKENDS",
+    "REALTIME_QP_SOLVERS",
     "STRATEGIES",
     "WARM_IPOPT_OPTIONS",
     "ActiveSetOptions",
@@ -97,6 +99,9 @@ __all__ = [
     "PointAssessment",
     "QualificationReport",
     "QualificationWarning",
+    "RealTimeOptions",
+    "RealTimeResult",
+    "RealTimeSolver",
     "RelaxedNLP",
     "SideSlacks",
     "Solution",

@@ -31,6 +31,7 @@ from .mpcc import MPCC, CanonicalMPCC
 from .reformulations import HomotopyOptions, make_strategy
 from .reformulations.base import Chain, RelaxedNLP, Solution
 from .reformulations.canonical import Canonicalize
+from .realtime import RealTimeOptions, RealTimeSolver, check_realtime_available
 from .reformulations.side_slacks import SideSlacks, add_side_slacks
 from .symbols import casadi_name, finite_vector
 
@@ -60,6 +61,8 @@ class MPCCResult:
     z: np.ndarray | None = None  # canonical variables (w plus lifted box-pair variables)
     nlp_status: str = ""  # the NLP solver's return status of the last solve used
     solution: Solution | None = None  # (w, multipliers of w's bounds and g's rows) mapped back
+    g_fixed: np.ndarray | None = None  # branch of a branch solve: per pair, True where G = 0
+    stats: dict[str, Any] = field(default_factory=dict)  # solve_realtime: residuals, time split
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -171,6 +174,8 @@ class MPCCSolver:
         cm = self.canonical
         self._pairs = ca.Function("pairs", [cm.z, cm.p], [cm.G, cm.H])
         self._active_set: ActiveSetSolver | None = None
+        self._exact_branch: ActiveSetSolver | None = None
+        self._realtime: RealTimeSolver | None = None
         self._portfolio: dict[str, MPCCSolver] = {}
         self.build_time_s = time.perf_counter() - t0
 
@@ -308,6 +313,79 @@ class MPCCSolver:
         if res.objective <= f_old + 1e-6 * max(1.0, abs(f_old)) or not old_ok:
             return res, res.iterations
         return None, res.iterations
+
+    def _exact_branch_solver(self) -> ActiveSetSolver:
+        """The unrelaxed branch NLP (side slacks added where needed) and its nlpsol."""
+        if self.active_set_nlp == "exact":
+            return self._branch_solver()
+        if self._exact_branch is None:
+            cm_b = add_side_slacks(self.canonical)
+            nlp_b = branch_nlp(cm_b)
+            opts = self._nlp_options if self.backend != "ipopt" else {
+                **BRANCH_IPOPT_OPTIONS, **{k: v for k, v in self._nlp_options.items()
+                                           if k.startswith("ipopt.")}}
+            solver = build_nlp_solver(nlp_b, self.backend, opts,
+                                      name=casadi_name(self.mpcc.name, "exact_branch"),
+                                      **self._build_args)
+            self._exact_branch = ActiveSetSolver(cm_b, nlp_b, solver, 0.0)
+        return self._exact_branch
+
+    def solve_realtime(self, p: np.ndarray | None = None, w0: np.ndarray | None = None, *,
+                       warm: MPCCResult | None = None, g_fixed: np.ndarray | None = None,
+                       options: RealTimeOptions | None = None,
+                       deadline: float | None = None) -> MPCCResult:
+        """A real-time call (MPC mode): a few Gauss-Newton SQP iterations on one branch.
+
+        The start is w0 (e.g. a shifted or rolled-out previous plan), else `warm.w`; the
+        branch is `g_fixed`, else `warm.g_fixed`, else the start's (per pair the smaller side
+        fixed at 0, ties fixing H). The answer satisfies complementarity exactly; it is
+        `success` when the iterations converged (`RealTimeOptions.tol`) and it passes the
+        solved test of `feas_tol` / `residual_tol`. `stats` holds the residuals, iterations
+        and the time split (function evaluations / QP / rest). See `bilevel.realtime`.
+        """
+        t0 = time.perf_counter()
+        m = self.mpcc
+        opts = options or RealTimeOptions()
+        p_val = self._parameters(None if p is None else finite_vector(
+            p, m.n_p, f"{m.name}: parameter values p"))
+        if w0 is None and warm is not None:
+            w0 = warm.w
+        w0 = None if w0 is None else finite_vector(w0, m.n_w, f"{m.name}: start w0")
+        asv = self._exact_branch_solver()
+        if self._realtime is None:
+            check_realtime_available(opts.qp_solver)
+            self._realtime = RealTimeSolver(asv.nlp, name=casadi_name(m.name, "rti"),
+                                            **self._build_args)
+        z0 = self.initial_point(w0, p_val)[: self.relaxed.n_z]
+        x0 = asv.nlp.x0(np.concatenate([z0, np.array(asv.cm.side_values(z0, p_val)).ravel()])
+                        if asv.cm is not self.canonical else z0)
+        if g_fixed is None and warm is not None and warm.g_fixed is not None:
+            g_fixed = warm.g_fixed
+        if g_fixed is None:
+            G, H = asv.sides(x0)
+            g_fixed = G <= H
+        g_fixed = np.asarray(g_fixed, dtype=bool).ravel()
+        if g_fixed.size != m.n_comp and g_fixed.size != self.canonical.n_comp:
+            raise DeclarationError(f"{m.name}: g_fixed must have {self.canonical.n_comp} "
+                                   f"entries (one per pair), got {g_fixed.size}")
+        lbx, ubx = asv.bounds(g_fixed)
+        rt = self._realtime.solve(np.append(p_val, 0.0), x0, lbx, ubx, opts, deadline=deadline)
+        n_z = self.relaxed.n_z
+        z = rt.x[:n_z]
+        w = self.canonical.w_of_z(z)
+        a = m.assess(w, p_val)
+        ok = (rt.converged and a.violation <= self.feas_tol
+              and a.complementarity <= self.residual_tol and np.isfinite(a.objective))
+        stats = rt.stats()
+        self._last_hist = rt.history
+        stats["total_s"] = time.perf_counter() - t0
+        stats["overhead_s"] = max(0.0, stats["total_s"] - stats["eval_s"] - stats["qp_s"])
+        return MPCCResult(
+            w, a.objective, "solved" if ok else "not_converged", bool(ok), rt.iterations,
+            stats["total_s"], a.complementarity, a.violation, "realtime", opts.qp_solver,
+            polished=True, x=rt.x, lam_x=rt.lam_x, lam_g=rt.lam_g, z=z, nlp_status=rt.status,
+            solution=Solution(rt.x, rt.lam_x, rt.lam_g).truncate(m.n_w, m.n_g),
+            g_fixed=g_fixed, stats=stats)
 
     # --- solve ------------------------------------------------------------------------------
     def _parameters(self, p: np.ndarray | None) -> np.ndarray:

@@ -21,6 +21,7 @@ import traceback
 from collections.abc import Callable, Sequence
 
 from crowdnav.sim.scenarios import FAMILIES
+from crowdnav.planners.config import SOLVE_MODES
 
 log = logging.getLogger("crowdnav")
 
@@ -197,9 +198,11 @@ def _add_solver_options(p: argparse.ArgumentParser) -> None:
                    help="NLP backend (default: the planner config's)")
     p.add_argument("--sigma", type=_non_negative_float, nargs="+",
                    help="relaxation values (>= 0), in order")
-    p.add_argument("--solve-mode", choices=["mpcc", "active_set"],
-                   help="mpcc: the penalty MPCC (default, the IPOPT answer); active_set: the "
-                        "warm start's lower-level branch first (faster, a branch-local answer)")
+    p.add_argument("--solve-mode", choices=list(SOLVE_MODES),
+                   help="mpcc: the penalty MPCC (the IPOPT answer); active_set: IPOPT on the "
+                        "warm start's lower-level branch (a branch-local answer); realtime: "
+                        "Gauss-Newton SQP iterations on that branch, IPOPT's branch solve as "
+                        "the fallback (default: the planner config's)")
     p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
                    help="compile the ORCA half-plane kernels with gcc (cached on disk)")
     p.add_argument("--neighbours", type=_int_at_least(0), default=None, metavar="K",

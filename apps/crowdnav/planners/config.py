@@ -10,6 +10,7 @@ HUMAN_PREF_RULES = ("arrive", "relax")
 BACKENDS = ("ipopt", "sqpmethod", "fatrop")
 STRATEGIES = ("scholtes", "direct", "penalty", "fischer_burmeister")
 FORCE = (None, "failure", "timeout")
+SOLVE_MODES = ("mpcc", "active_set", "realtime")
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,8 @@ class PlannerConfig:
     ``active_set_rounds`` times. With ``fallback_solve`` the other one runs when the first
     fails, before the cascade falls back to the warm start."""
     fallback_solve: bool = True
+    realtime_iterations: int = 6
+    """SQP iterations per call at most in ``solve_mode="realtime"``."""
     active_set_rounds: int = 0
     """Re-branching rounds after the first active-set solve (each ~10 IPOPT iterations; on 20
     recorded doorway states 0 rounds: median 37 ms, 1 round: 60 ms, same success)."""
@@ -131,10 +134,12 @@ class PlannerConfig:
             raise bad("predictions")
         if self.human_pref_rule not in HUMAN_PREF_RULES:
             raise bad("human_pref_rule")
-        if self.solve_mode not in ("active_set", "mpcc"):
+        if self.solve_mode not in SOLVE_MODES:
             raise bad("solve_mode")
-        if not isinstance(self.active_set_rounds, int) or self.active_set_rounds < 0:
-            raise bad("active_set_rounds")
+        for name in ("active_set_rounds", "realtime_iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name[0] == "r" else 0):
+                raise bad(name)
         if self.backend not in BACKENDS:
             raise bad("backend")
         if self.strategy not in STRATEGIES:

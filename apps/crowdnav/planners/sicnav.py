@@ -266,17 +266,22 @@ class SICNavPlanner:
         """The configured solve order: "mpcc" tries the penalty MPCC, then (if it fails) the
         active-set solve; "active_set" the other way round. Stops at the deadline."""
         cfg = self.config
-        tries = ["mpcc", "active_set"] if cfg.solve_mode == "mpcc" else ["active_set", "mpcc"]
+        tries = {"mpcc": ["mpcc", "active_set"], "active_set": ["active_set", "mpcc"],
+                 "realtime": ["realtime", "active_set", "mpcc"]}[cfg.solve_mode]
         if not nlp.has_active_set_solve:  # e.g. side_slacks=False: only the penalty MPCC
             tries = ["mpcc"]
         elif not cfg.fallback_solve:
             tries = tries[:1]
+        if cfg.solve_mode == "realtime" and cfg.fallback_solve:
+            tries = tries[:2]  # the penalty MPCC is too slow for a real-time fallback
         out, iters = None, 0
         for kind in tries:
             if out is not None and deadline is not None and time.perf_counter() > deadline:
                 break
             if kind == "mpcc":
                 out = nlp.solve(p, w0, deadline)
+            elif kind == "realtime":
+                out = nlp.solve_realtime(p, w0, deadline)
             else:
                 out = nlp.solve_active_set(p, w0, cfg.active_set_rounds, deadline)
             iters += out.iterations

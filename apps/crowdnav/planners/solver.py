@@ -64,6 +64,7 @@ class SolveOutcome:
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
     x: np.ndarray | None = None
+    stats: dict | None = None
 
 
 def _ipopt_options(cfg: PlannerConfig) -> dict[str, Any]:
@@ -135,6 +136,15 @@ class MPCCNLP:
         ``rounds`` times (`bilevel.MPCCSolver.solve_active_set`)."""
         return _outcome(self.solver.solve_active_set(p, w0, rounds=rounds, deadline=deadline),
                         w0)
+
+    def solve_realtime(self, p: np.ndarray, w0: np.ndarray, deadline: float | None = None
+                       ) -> SolveOutcome:
+        """Real-time iterations on the warm start's branch (`bilevel.MPCCSolver.solve_realtime`)."""
+        opts = bl.RealTimeOptions(max_iter=self.cfg.realtime_iterations, tol=self.cfg.tol)
+        r = self.solver.solve_realtime(p, w0, options=opts, deadline=deadline)
+        out = _outcome(r, w0)
+        out.stats = r.stats
+        return out
 
     def solve(self, p: np.ndarray, w0: np.ndarray, deadline: float | None = None
               ) -> SolveOutcome:

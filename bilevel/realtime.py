@@ -1,0 +1,343 @@
+"""Real-time iterations: a bounded number of Gauss-Newton SQP steps on one branch of an MPCC.
+
+On a branch (every pair with one side fixed at 0 through the bounds of its variable, see
+`bilevel.active_set`) the MPCC is a smooth NLP. For MPC, where the same structure is solved
+every control step from a good start, a few SQP iterations on that NLP (acados' SQP-RTI idea)
+replace a full interior-point solve:
+
+    min_d  1/2 d^T (H_f + reg I) d + grad f^T d
+    s.t.   lbg - g <= J d <= ubg - g,   lbx - x <= d <= ubx - x
+
+with H_f the Hessian of the objective alone (Gauss-Newton for least-squares costs: the
+constraint curvature is dropped, which keeps the QP convex), solved by a sparse interior-point
+QP solver (`REALTIME_QP_SOLVERS`). A backtracking line search on the l1 merit function
+``f + mu * sum(violation of g)`` accepts a step only if it decreases the merit, so a bad step
+is never taken. The call stops when the primal residual (largest violation) and the dual
+residual (``|grad f + J^T lam_g + lam_x|_inf``, relative to ``max(1, |grad f|_inf)``) are
+both within ``tol``, at ``max_iter`` or at a deadline.
+
+The objective must be convex in the NLP's variables (least-squares costs, penalties); the
+constraints may be any smooth functions. Kernels are differentiated per kernel, as for IPOPT.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import DeclarationError, OptionError
+from .kernels import structured_derivatives
+from .reformulations.base import RelaxedNLP
+from .symbols import casadi_name
+
+REALTIME_QP_SOLVERS = ("piqp",)
+"""QP solvers of the real-time iteration: "piqp" (sparse interior point, PyPI ``piqp``)."""
+
+
+@dataclass(frozen=True)
+class RealTimeOptions:
+    """Options of `MPCCSolver.solve_realtime` (defaults in the signature).
+
+    max_iter: SQP iterations per call at most (>= 1).
+    tol: primal and (relative) dual residual of a converged answer (> 0).
+    qp_solver: one of `REALTIME_QP_SOLVERS`.
+    regularization: added to the diagonal of the objective's Hessian (>= 0); makes the QP
+        strictly convex in variables the objective does not touch.
+    line_search: backtrack on the l1 merit function (False: full steps, unchecked).
+    max_backtracks: halvings of the step before a call gives up (>= 0).
+    qp_tol: absolute tolerance of the QP solver (> 0).
+    """
+
+    max_iter: int = 5
+    tol: float = 1e-6
+    qp_solver: str = "piqp"
+    regularization: float = 1e-8
+    line_search: bool = True
+    max_backtracks: int = 8
+    qp_tol: float = 1e-9
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            kind = f.type if isinstance(f.type, str) else f.type.__name__
+            if kind == "bool" and not isinstance(v, bool):
+                raise OptionError(f"RealTimeOptions.{f.name} = {v!r} must be true or false")
+            if kind in ("int", "float") and (isinstance(v, bool)
+                                             or not isinstance(v, (int, float, np.number))):
+                raise OptionError(f"RealTimeOptions.{f.name} = {v!r} must be a number")
+        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
+            raise OptionError(f"RealTimeOptions.max_iter = {self.max_iter!r} (an integer >= 1)")
+        if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
+            raise OptionError(
+                f"RealTimeOptions.max_backtracks = {self.max_backtracks!r} (an integer >= 0)")
+        for name in ("tol", "qp_tol"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise OptionError(f"RealTimeOptions.{name} = {v!r} (a finite number > 0)")
+        if not (np.isfinite(self.regularization) and self.regularization >= 0):
+            raise OptionError(
+                f"RealTimeOptions.regularization = {self.regularization!r} (a number >= 0)")
+        if self.qp_solver not in REALTIME_QP_SOLVERS:
+            raise OptionError(f"RealTimeOptions.qp_solver = {self.qp_solver!r}; available: "
+                              f"{list(REALTIME_QP_SOLVERS)}")
+
+
+@dataclass
+class RealTimeResult:
+    """The last iterate of a call and how it was reached.
+
+    converged: primal and dual residuals within `RealTimeOptions.tol`; status: "converged",
+    "max_iter", "deadline", "qp_failed" or "line_search_failed"; times in seconds: function
+    evaluations, QP solves, and the rest of the call.
+    """
+
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    objective: float
+    converged: bool
+    status: str
+    iterations: int
+    primal_residual: float
+    dual_residual: float
+    eval_s: float = 0.0
+    qp_s: float = 0.0
+    total_s: float = 0.0
+    qp_iterations: int = 0
+    backtracks: int = 0
+    history: list[dict[str, float]] = field(default_factory=list)
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "iterations": self.iterations, "converged": self.converged, "status": self.status,
+            "primal_residual": self.primal_residual, "dual_residual": self.dual_residual,
+            "eval_s": self.eval_s, "qp_s": self.qp_s,
+            "overhead_s": max(0.0, self.total_s - self.eval_s - self.qp_s),
+            "total_s": self.total_s, "qp_iterations": self.qp_iterations,
+            "backtracks": self.backtracks,
+        }
+
+
+class _Buffered:
+    """A CasADi function evaluated into preallocated numpy arrays (no per-call conversion)."""
+
+    def __init__(self, fun: ca.Function):
+        self.fun = fun
+        self.args = [np.zeros(fun.nnz_in(i)) for i in range(fun.n_in())]
+        self.res = [np.zeros(fun.nnz_out(i)) for i in range(fun.n_out())]
+        self._buf, self._trigger = fun.buffer()
+        for i, a in enumerate(self.args):
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self._buf.set_res(i, memoryview(r))
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        for dst, src in zip(self.args, args, strict=True):
+            dst[:] = src
+        self._trigger()
+        return self.res
+
+
+def _csc(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    return (np.array(sparsity.row(), dtype=np.int64), np.array(sparsity.colind(), dtype=np.int64),
+            (sparsity.size1(), sparsity.size2()))
+
+
+def _nonzeros(expr: ca.MX) -> ca.MX:
+    """The structural nonzeros of a sparse expression as a dense column (CCS order)."""
+    return ca.sparsity_cast(expr, ca.Sparsity.dense(expr.nnz(), 1))
+
+
+class RealTimeSolver:
+    """Gauss-Newton SQP iterations on a smooth NLP whose bounds may change between calls.
+
+    Args:
+        nlp: the NLP (for an MPCC branch: the exact branch NLP of `bilevel.active_set`).
+        compile_kernels, kernel_cache: as for `build_nlp_solver`.
+        name: CasADi name stem.
+    """
+
+    def __init__(self, nlp: RelaxedNLP, *, compile_kernels: bool = False,
+                 kernel_cache: str | None = None, name: str = "rti") -> None:
+        name = casadi_name(name)
+        self.nlp = nlp
+        n_x, n_g = int(nlp.x.numel()), int(nlp.g.numel())
+        self.n_x, self.n_g = n_x, n_g
+        X, P = ca.MX.sym("x", n_x), ca.MX.sym("p", int(nlp.p.numel()))
+        if nlp.kernels:
+            st = structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, list(nlp.kernels),
+                                        compile=compile_kernels, cache_dir=kernel_cache,
+                                        name=name)
+            g_val, J = st.jac_g(X, P)
+            g_only = ca.Function(casadi_name(name, "g"), [st.problem["x"], st.problem["p"]],
+                                 [st.problem["g"]])(X, P)
+        else:
+            jf = ca.Function(casadi_name(name, "jac"), [nlp.x, nlp.p],
+                             [nlp.g, ca.jacobian(nlp.g, nlp.x)])
+            g_val, J = jf(X, P)
+            g_only = g_val
+        H_sx, grad_sx = ca.hessian(nlp.f, nlp.x)
+        fh = ca.Function(casadi_name(name, "objective"), [nlp.x, nlp.p],
+                         [nlp.f, grad_sx, ca.triu(H_sx)])
+        F, GF, HF = fh(X, P)
+        HF = HF + ca.MX(ca.Sparsity.diag(n_x), 0.0)  # the regularised diagonal always exists
+        lbg, ubg = np.asarray(nlp.lbg, float), np.asarray(nlp.ubg, float)
+        self.eq = np.flatnonzero(lbg == ubg)
+        self.ineq = np.flatnonzero(lbg != ubg)
+        J_eq, J_in = J[self.eq.tolist(), :], J[self.ineq.tolist(), :]
+        self._J_sp = J.sparsity()
+        self._shapes = [_csc(M.sparsity()) for M in (J_eq, J_in, HF)]
+        self._diag = self._diagonal_positions(HF.sparsity())
+        data = ca.Function(casadi_name(name, "qp_data"), [X, P],
+                           [F, GF, g_val, _nonzeros(J_eq), _nonzeros(J_in), _nonzeros(HF),
+                            _nonzeros(J)])
+        merit = ca.Function(casadi_name(name, "merit"), [X, P], [F, g_only])
+        self._data = _Buffered(data)
+        self._merit = _Buffered(merit)
+        self._Jrow, self._Jcolind, _ = _csc(self._J_sp)
+        self._Jcol = np.repeat(np.arange(n_x), np.diff(self._Jcolind))
+        self._qp: Any = None
+        self.lbg, self.ubg = lbg, ubg
+
+    @staticmethod
+    def _diagonal_positions(s: ca.Sparsity) -> np.ndarray:
+        row, colind = np.array(s.row()), np.array(s.colind())
+        col = np.repeat(np.arange(s.size2()), np.diff(colind))
+        pos = np.flatnonzero(row == col)
+        order = np.argsort(col[pos])
+        return pos[order]
+
+    # --- pieces -------------------------------------------------------------------------------
+    def _matrices(self, jeq, jin, h, reg):
+        (r1, c1, s1), (r2, c2, s2), (r3, c3, s3) = self._shapes
+        h = h.copy()
+        if reg:
+            h[self._diag] += reg
+        return (sp.csc_matrix((jeq, r1, c1), shape=s1), sp.csc_matrix((jin, r2, c2), shape=s2),
+                sp.csc_matrix((h, r3, c3), shape=s3))
+
+    def _violation(self, g: np.ndarray) -> np.ndarray:
+        return np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0)
+
+    def _dual_residual(self, grad: np.ndarray, jnz: np.ndarray, lam_g: np.ndarray,
+                       lam_x: np.ndarray) -> float:
+        jt_lam = np.bincount(self._Jcol, weights=jnz * lam_g[self._Jrow], minlength=self.n_x)
+        r = grad + jt_lam + lam_x
+        return float(np.max(np.abs(r), initial=0.0) / max(1.0, float(np.max(np.abs(grad),
+                                                                             initial=0.0))))
+
+    def _solve_qp(self, opts: RealTimeOptions, H, c, Aeq, beq, G, hl, hu, xl, xu):
+        import piqp
+
+        if self._qp is None:
+            qp = piqp.SparseSolver()
+            qp.settings.verbose = False
+            qp.settings.eps_abs = opts.qp_tol
+            qp.settings.eps_rel = 0.0
+            qp.setup(H, c, Aeq, beq, G, hl, hu, xl, xu)
+            self._qp = qp
+        else:
+            self._qp.settings.eps_abs = opts.qp_tol
+            self._qp.update(P=H, c=c, A=Aeq, b=beq, G=G, h_l=hl, h_u=hu, x_l=xl, x_u=xu)
+        status = self._qp.solve()
+        r = self._qp.result
+        ok = str(status).endswith("SOLVED")
+        lam_g = np.zeros(self.n_g)
+        lam_g[self.eq] = r.y
+        lam_g[self.ineq] = r.z_u - r.z_l
+        return ok, np.array(r.x), lam_g, np.array(r.z_bu - r.z_bl), int(r.info.iter)
+
+    # --- solve --------------------------------------------------------------------------------
+    def solve(self, p: np.ndarray, x0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+              options: RealTimeOptions | None = None, *, deadline: float | None = None,
+              ) -> RealTimeResult:
+        """Iterations from x0 (projected onto [lbx, ubx]) at NLP parameters p."""
+        opts = options or RealTimeOptions()
+        t0 = time.perf_counter()
+        x = np.clip(np.asarray(x0, float), lbx, ubx)
+        t_eval = t_qp = 0.0
+        qp_it = backtracks = 0
+
+        def evaluate(x):
+            nonlocal t_eval
+            t = time.perf_counter()
+            out = [a.copy() for a in self._data(x, p)]
+            t_eval += time.perf_counter() - t
+            return out
+
+        f, grad, g, jeq, jin, h, jnz = evaluate(x)
+        lam_g, lam_x = np.zeros(self.n_g), np.zeros(self.n_x)
+        viol = self._violation(g)
+        r_p = float(np.max(viol, initial=0.0))
+        r_d = self._dual_residual(grad, jnz, lam_g, lam_x)
+        mu = 1.0
+        status, it = "max_iter", 0
+        history: list[dict[str, float]] = []
+        converged = False
+        while it < opts.max_iter:
+            if deadline is not None and it and time.perf_counter() > deadline:
+                status = "deadline"
+                break
+            Aeq, G, H = self._matrices(jeq, jin, h, opts.regularization)
+            t = time.perf_counter()
+            ok, d, lam_g_qp, lam_x_qp, n_qp = self._solve_qp(
+                opts, H, grad, Aeq, self.lbg[self.eq] - g[self.eq], G,
+                self.lbg[self.ineq] - g[self.ineq], self.ubg[self.ineq] - g[self.ineq],
+                lbx - x, ubx - x)
+            t_qp += time.perf_counter() - t
+            qp_it += n_qp
+            it += 1
+            if not ok or not np.all(np.isfinite(d)):
+                status = "qp_failed"
+                break
+            alpha = 1.0
+            if opts.line_search:
+                mu = max(mu, 1.1 * float(np.max(np.abs(lam_g_qp), initial=0.0)))
+                phi0 = float(f[0]) + mu * float(np.sum(viol))
+                # directional derivative of the l1 merit along an SQP step
+                slope = float(grad @ d) - mu * float(np.sum(viol))
+                accepted = False
+                for _ in range(int(opts.max_backtracks) + 1):
+                    t = time.perf_counter()
+                    f_t, g_t = (a.copy() for a in self._merit(np.clip(x + alpha * d, lbx, ubx),
+                                                              p))
+                    t_eval += time.perf_counter() - t
+                    phi = float(f_t[0]) + mu * float(np.sum(self._violation(g_t)))
+                    if phi <= phi0 + 1e-4 * alpha * min(slope, 0.0) + 1e-12 * max(1.0, abs(phi0)):
+                        accepted = True
+                        break
+                    alpha *= 0.5
+                    backtracks += 1
+                if not accepted:
+                    status = "line_search_failed"
+                    break
+            x = np.clip(x + alpha * d, lbx, ubx)
+            lam_g = (1 - alpha) * lam_g + alpha * lam_g_qp
+            lam_x = (1 - alpha) * lam_x + alpha * lam_x_qp
+            f, grad, g, jeq, jin, h, jnz = evaluate(x)
+            viol = self._violation(g)
+            r_p = float(np.max(viol, initial=0.0))
+            r_d = self._dual_residual(grad, jnz, lam_g, lam_x)
+            history.append({"alpha": alpha, "primal_residual": r_p, "dual_residual": r_d,
+                            "objective": float(f[0])})
+            if r_p <= opts.tol and r_d <= opts.tol:
+                converged, status = True, "converged"
+                break
+        return RealTimeResult(x, lam_x, lam_g, float(f[0]), converged, status, it, r_p, r_d,
+                              t_eval, t_qp, time.perf_counter() - t0, qp_it, backtracks,
+                              history)
+
+
+def check_realtime_available(qp_solver: str) -> None:
+    """Raise a clear error when the QP solver's package is missing."""
+    if qp_solver == "piqp":
+        try:
+            import piqp  # noqa: F401
+        except ImportError as exc:  # pragma: no cover - piqp is a dependency
+            raise DeclarationError("the real-time iteration needs the package 'piqp' "
+                                   "(pip install piqp)") from exc
