@@ -176,6 +176,7 @@ class MPCCSolver:
         self._active_set: ActiveSetSolver | None = None
         self._exact_branch: ActiveSetSolver | None = None
         self._realtime: RealTimeSolver | None = None
+        self._sides_are_variables: bool | None = None
         self._portfolio: dict[str, MPCCSolver] = {}
         self.build_time_s = time.perf_counter() - t0
 
@@ -229,7 +230,9 @@ class MPCCSolver:
     def active_set_available(self) -> bool:
         """Can branches be solved (always with "exact"; with "relaxed" when every side is a
         variable of the strategy's NLP, e.g. after side slacks)?"""
-        return self.active_set_nlp == "exact" or sides_are_variables(self.canonical)
+        if self._sides_are_variables is None:
+            self._sides_are_variables = sides_are_variables(self.canonical)
+        return self.active_set_nlp == "exact" or self._sides_are_variables
 
     def _branch_solver(self) -> ActiveSetSolver:
         if self._active_set is None:
@@ -365,7 +368,7 @@ class MPCCSolver:
             G, H = asv.sides(x0)
             g_fixed = G <= H
         g_fixed = np.asarray(g_fixed, dtype=bool).ravel()
-        if g_fixed.size != m.n_comp and g_fixed.size != self.canonical.n_comp:
+        if g_fixed.size != self.canonical.n_comp:
             raise DeclarationError(f"{m.name}: g_fixed must have {self.canonical.n_comp} "
                                    f"entries (one per pair), got {g_fixed.size}")
         lbx, ubx = asv.bounds(g_fixed)
@@ -373,16 +376,20 @@ class MPCCSolver:
         n_z = self.relaxed.n_z
         z = rt.x[:n_z]
         w = self.canonical.w_of_z(z)
-        a = m.assess(w, p_val)
-        ok = (rt.converged and a.violation <= self.feas_tol
-              and a.complementarity <= self.residual_tol and np.isfinite(a.objective))
+        # the branch NLP is the MPCC with one side per pair fixed by the (clipped) bounds: its
+        # rows' violation is the MPCC's, complementarity holds up to the sides' rounding
+        G, H = asv.sides(rt.x)
+        comp = float(np.max(np.abs(np.minimum(G, H)), initial=0.0))
+        violation = max(rt.primal_residual, float(np.max(
+            np.maximum(m.lbw - w, 0.0) + np.maximum(w - m.ubw, 0.0), initial=0.0)))
+        ok = (rt.converged and violation <= self.feas_tol and comp <= self.residual_tol
+              and np.isfinite(rt.objective))
         stats = rt.stats()
-        self._last_hist = rt.history
         stats["total_s"] = time.perf_counter() - t0
         stats["overhead_s"] = max(0.0, stats["total_s"] - stats["eval_s"] - stats["qp_s"])
         return MPCCResult(
-            w, a.objective, "solved" if ok else "not_converged", bool(ok), rt.iterations,
-            stats["total_s"], a.complementarity, a.violation, "realtime", opts.qp_solver,
+            w, rt.objective, "solved" if ok else "not_converged", bool(ok), rt.iterations,
+            stats["total_s"], comp, violation, "realtime", opts.qp_solver,
             polished=True, x=rt.x, lam_x=rt.lam_x, lam_g=rt.lam_g, z=z, nlp_status=rt.status,
             solution=Solution(rt.x, rt.lam_x, rt.lam_g).truncate(m.n_w, m.n_g),
             g_fixed=g_fixed, stats=stats)

@@ -68,6 +68,23 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     out["branches"] = {b: int(sum(r.branch == b for r in results))
                        for b in ("solver", "warm_start", "shifted", "brake")}
     out["solve_median_ms"] = float(np.median([r.solve_time_s for r in results]) * 1e3)
+    # which solve produced each answer ("realtime", "active_set", "mpcc"; the last one tried)
+    kinds = [r.status.split(":")[0] for r in results if ":" in r.status]
+    out["answered_by"] = {k: kinds.count(k) for k in sorted(set(kinds))}
+    rt = [r.info.get("solve_stats") or {} for r in results]
+    rt = [s for s in rt if s.get("iterations")]
+    if rt:
+        per_it = {k: float(np.median([s[k] / s["iterations"] for s in rt]) * 1e3)
+                  for k in ("eval_s", "qp_s", "overhead_s")}
+        out["realtime"] = {
+            "calls": len(rt),
+            "converged_fraction": float(np.mean([s["converged"] for s in rt])),
+            "median_iterations": float(np.median([s["iterations"] for s in rt])),
+            "per_iteration_ms": {k[:-2]: v for k, v in per_it.items()},
+            "median_ms": float(np.median([s["total_s"] for s in rt]) * 1e3),
+        }
+    out["outside_solve_median_ms"] = float(np.median(
+        [r.total_time_s - r.solve_time_s for r in results]) * 1e3)
     out["median_iterations"] = float(np.median([r.iterations for r in results]))
     out["episodes"] = episodes
     out["success_rate"] = float(np.mean([m.success for m in metrics]))
