@@ -10,11 +10,11 @@ replace a full interior-point solve:
 
 with H_f the Hessian of the objective alone (Gauss-Newton for least-squares costs: the
 constraint curvature is dropped, which keeps the QP convex), solved by a sparse interior-point
-QP solver (`REALTIME_QP_SOLVERS`). A backtracking line search on the l1 merit function
-``f + mu * sum(violation of g)`` accepts a step only if it decreases the merit, so a bad step
-is never taken. The call stops when the primal residual (largest violation) and the dual
-residual (``|grad f + J^T lam_g + lam_x|_inf``, relative to ``max(1, |grad f|_inf)``) are
-both within ``tol``, at ``max_iter`` or at a deadline.
+QP solver (`REALTIME_QP_SOLVERS`). A backtracking line search with a filter-type test accepts a step
+only if it reduces the constraint violation or the objective by a margin and keeps the
+violation below a cap, so a bad step is never taken. The call stops when the primal residual (largest violation) and the dual
+residual (``|grad f + J^T lam_g + lam_x|_inf``, scaled as IPOPT scales it) are both within
+``tol``, at ``max_iter`` or at a deadline.
 
 The objective must be convex in the NLP's variables (least-squares costs, penalties); the
 constraints may be any smooth functions. Kernels are differentiated per kernel, as for IPOPT.
@@ -48,7 +48,7 @@ class RealTimeOptions:
     qp_solver: one of `REALTIME_QP_SOLVERS`.
     regularization: added to the diagonal of the objective's Hessian (>= 0); makes the QP
         strictly convex in variables the objective does not touch.
-    line_search: backtrack on the l1 merit function (False: full steps, unchecked).
+    line_search: backtrack until the filter-type test passes (False: full steps, unchecked).
     max_backtracks: halvings of the step before a call gives up (>= 0).
     qp_tol: absolute tolerance of the QP solver (> 0).
     """
@@ -226,10 +226,14 @@ class RealTimeSolver:
 
     def _dual_residual(self, grad: np.ndarray, jnz: np.ndarray, lam_g: np.ndarray,
                        lam_x: np.ndarray) -> float:
+        """|grad f + J^T lam_g + lam_x|_inf scaled as IPOPT scales its dual infeasibility:
+        divided by max(1, mean |multiplier| / 100)."""
         jt_lam = np.bincount(self._Jcol, weights=jnz * lam_g[self._Jrow], minlength=self.n_x)
         r = grad + jt_lam + lam_x
-        return float(np.max(np.abs(r), initial=0.0) / max(1.0, float(np.max(np.abs(grad),
-                                                                             initial=0.0))))
+        n = lam_g.size + lam_x.size
+        s_d = max(1.0, (float(np.sum(np.abs(lam_g))) + float(np.sum(np.abs(lam_x))))
+                  / max(n, 1) / 100.0)
+        return float(np.max(np.abs(r), initial=0.0)) / s_d
 
     def _solve_qp(self, opts: RealTimeOptions, H, c, Aeq, beq, G, hl, hu, xl, xu):
         import piqp
@@ -275,7 +279,7 @@ class RealTimeSolver:
         viol = self._violation(g)
         r_p = float(np.max(viol, initial=0.0))
         r_d = self._dual_residual(grad, jnz, lam_g, lam_x)
-        mu = 1.0
+        theta_max = max(1e-2, 10.0 * float(np.sum(viol)))
         status, it = "max_iter", 0
         history: list[dict[str, float]] = []
         converged = False
@@ -297,18 +301,23 @@ class RealTimeSolver:
                 break
             alpha = 1.0
             if opts.line_search:
-                mu = max(mu, 1.1 * float(np.max(np.abs(lam_g_qp), initial=0.0)))
-                phi0 = float(f[0]) + mu * float(np.sum(viol))
-                # directional derivative of the l1 merit along an SQP step
-                slope = float(grad @ d) - mu * float(np.sum(viol))
+                # filter-type acceptance (Waechter & Biegler without the filter memory): a trial
+                # point must reduce the violation theta or the objective by a margin, and never
+                # exceed theta_max; otherwise the step is halved
+                theta0 = float(np.sum(viol))
                 accepted = False
                 for _ in range(int(opts.max_backtracks) + 1):
                     t = time.perf_counter()
                     f_t, g_t = (a.copy() for a in self._merit(np.clip(x + alpha * d, lbx, ubx),
                                                               p))
                     t_eval += time.perf_counter() - t
-                    phi = float(f_t[0]) + mu * float(np.sum(self._violation(g_t)))
-                    if phi <= phi0 + 1e-4 * alpha * min(slope, 0.0) + 1e-12 * max(1.0, abs(phi0)):
+                    theta = float(np.sum(self._violation(g_t)))
+                    f_new, f_old = float(f_t[0]), float(f[0])
+                    small = theta0 <= 1e-8 and theta <= 1e-8
+                    if np.isfinite(f_new) and theta <= theta_max and (
+                            theta <= (1 - 1e-5) * theta0 or f_new <= f_old - 1e-5 * theta0
+                            or (small and f_new <= f_old + 1e-4 * alpha * min(grad @ d, 0.0)
+                                + 1e-12 * max(1.0, abs(f_old)))):
                         accepted = True
                         break
                     alpha *= 0.5
