@@ -296,7 +296,8 @@ class MPCCSolver:
                           time.perf_counter() - t0, a.complementarity, a.violation,
                           "active_set", self.backend, polished=True, x=res.x, lam_x=res.lam_x,
                           lam_g=res.lam_g, z=z, nlp_status=res.status,
-                          solution=Solution(res.x, res.lam_x, res.lam_g).truncate(m.n_w, m.n_g))
+                          solution=Solution(res.x, res.lam_x, res.lam_g).truncate(m.n_w, m.n_g),
+                          g_fixed=res.g_fixed)
 
     def _polish(self, z: np.ndarray, p_val: np.ndarray) -> tuple[Any, int]:
         """The branch of the homotopy's answer z (`ActiveSetSolver`); used if feasible and not

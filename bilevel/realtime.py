@@ -10,11 +10,12 @@ replace a full interior-point solve:
 
 with H_f the Hessian of the objective alone (Gauss-Newton for least-squares costs: the
 constraint curvature is dropped, which keeps the QP convex), solved by a sparse interior-point
-QP solver (`REALTIME_QP_SOLVERS`). A backtracking line search with a filter-type test accepts a step
-only if it reduces the constraint violation or the objective by a margin and keeps the
-violation below a cap, so a bad step is never taken. The call stops when the primal residual (largest violation) and the dual
-residual (``|grad f + J^T lam_g + lam_x|_inf``, scaled as IPOPT scales it) are both within
-``tol``, at ``max_iter`` or at a deadline.
+QP solver (`REALTIME_QP_SOLVERS`). Steps are full (measured on the planner: monotone merit or filter
+tests rejected the steps that converge) unless the trial point's total violation exceeds a
+cap (ten times the start's, at least `THETA_CAP`) or its objective is not finite: then the step is
+halved. Only the returned point is judged: it is converged or it is reported as not. The call stops when the primal residual (largest violation) and the dual
+residual (``|grad f + J^T lam_g + lam_x|_inf``, scaled as IPOPT scales it) are within ``tol`` and
+``dual_tol``, at ``max_iter`` or at a deadline.
 
 The objective must be convex in the NLP's variables (least-squares costs, penalties); the
 constraints may be any smooth functions. Kernels are differentiated per kernel, as for IPOPT.
@@ -35,6 +36,8 @@ from .kernels import structured_derivatives
 from .reformulations.base import RelaxedNLP
 from .symbols import casadi_name
 
+THETA_CAP = 1.0
+"""The total constraint violation a trial point may reach (or ten times the start's)."""
 REALTIME_QP_SOLVERS = ("piqp",)
 """QP solvers of the real-time iteration: "piqp" (sparse interior point, PyPI ``piqp``)."""
 
@@ -44,17 +47,19 @@ class RealTimeOptions:
     """Options of `MPCCSolver.solve_realtime` (defaults in the signature).
 
     max_iter: SQP iterations per call at most (>= 1).
-    tol: primal and (relative) dual residual of a converged answer (> 0).
+    tol: largest primal residual (constraint violation) of a converged answer (> 0).
+    dual_tol: largest scaled dual residual of a converged answer (> 0).
     qp_solver: one of `REALTIME_QP_SOLVERS`.
     regularization: added to the diagonal of the objective's Hessian (>= 0); makes the QP
         strictly convex in variables the objective does not touch.
-    line_search: backtrack until the filter-type test passes (False: full steps, unchecked).
+    line_search: halve steps whose violation exceeds the cap (False: full steps, unchecked).
     max_backtracks: halvings of the step before a call gives up (>= 0).
     qp_tol: absolute tolerance of the QP solver (> 0).
     """
 
     max_iter: int = 5
     tol: float = 1e-6
+    dual_tol: float = 1e-6
     qp_solver: str = "piqp"
     regularization: float = 1e-8
     line_search: bool = True
@@ -75,7 +80,7 @@ class RealTimeOptions:
         if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
             raise OptionError(
                 f"RealTimeOptions.max_backtracks = {self.max_backtracks!r} (an integer >= 0)")
-        for name in ("tol", "qp_tol"):
+        for name in ("tol", "dual_tol", "qp_tol"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise OptionError(f"RealTimeOptions.{name} = {v!r} (a finite number > 0)")
@@ -279,7 +284,7 @@ class RealTimeSolver:
         viol = self._violation(g)
         r_p = float(np.max(viol, initial=0.0))
         r_d = self._dual_residual(grad, jnz, lam_g, lam_x)
-        theta_max = max(1e-2, 10.0 * float(np.sum(viol)))
+        theta_max = max(THETA_CAP, 10.0 * float(np.sum(viol)))
         status, it = "max_iter", 0
         history: list[dict[str, float]] = []
         converged = False
@@ -301,10 +306,10 @@ class RealTimeSolver:
                 break
             alpha = 1.0
             if opts.line_search:
-                # filter-type acceptance (Waechter & Biegler without the filter memory): a trial
-                # point must reduce the violation theta or the objective by a margin, and never
-                # exceed theta_max; otherwise the step is halved
-                theta0 = float(np.sum(viol))
+                # a safeguard, not a monotone merit test: full steps are taken (SQP from a good
+                # start converges fastest with them, and only the returned point is judged),
+                # unless the trial point's violation exceeds theta_max or its objective is not
+                # finite; then the step is halved
                 accepted = False
                 for _ in range(int(opts.max_backtracks) + 1):
                     t = time.perf_counter()
@@ -312,12 +317,7 @@ class RealTimeSolver:
                                                               p))
                     t_eval += time.perf_counter() - t
                     theta = float(np.sum(self._violation(g_t)))
-                    f_new, f_old = float(f_t[0]), float(f[0])
-                    small = theta0 <= 1e-8 and theta <= 1e-8
-                    if np.isfinite(f_new) and theta <= theta_max and (
-                            theta <= (1 - 1e-5) * theta0 or f_new <= f_old - 1e-5 * theta0
-                            or (small and f_new <= f_old + 1e-4 * alpha * min(grad @ d, 0.0)
-                                + 1e-12 * max(1.0, abs(f_old)))):
+                    if np.isfinite(f_t[0]) and theta <= theta_max:
                         accepted = True
                         break
                     alpha *= 0.5
@@ -334,7 +334,7 @@ class RealTimeSolver:
             r_d = self._dual_residual(grad, jnz, lam_g, lam_x)
             history.append({"alpha": alpha, "primal_residual": r_p, "dual_residual": r_d,
                             "objective": float(f[0])})
-            if r_p <= opts.tol and r_d <= opts.tol:
+            if r_p <= opts.tol and r_d <= opts.dual_tol:
                 converged, status = True, "converged"
                 break
         return RealTimeResult(x, lam_x, lam_g, float(f[0]), converged, status, it, r_p, r_d,

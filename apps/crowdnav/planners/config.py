@@ -74,8 +74,11 @@ class PlannerConfig:
     ``active_set_rounds`` times. With ``fallback_solve`` the other one runs when the first
     fails, before the cascade falls back to the warm start."""
     fallback_solve: bool = True
-    realtime_iterations: int = 6
+    realtime_iterations: int = 8
     """SQP iterations per call at most in ``solve_mode="realtime"``."""
+    realtime_dual_tol: float = 1e-4
+    """Scaled dual residual of a converged real-time answer (its primal residual must be within
+    ``tol``): the level IPOPT accepts here as "acceptable" (``100 * tol``)."""
     active_set_rounds: int = 0
     """Re-branching rounds after the first active-set solve (each ~10 IPOPT iterations; on 20
     recorded doorway states 0 rounds: median 37 ms, 1 round: 60 ms, same success)."""
@@ -117,7 +120,7 @@ class PlannerConfig:
 
         for name in ("dt", "q_position", "beta", "carrot_speed", "tol", "certify_tol", "comp_tol",
                      "orca_time_horizon", "orca_time_horizon_obst", "robot_orca_time_horizon",
-                     "assumed_speed", "goal_lookahead", "slack_penalty"):
+                     "assumed_speed", "goal_lookahead", "slack_penalty", "realtime_dual_tol"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise bad(name)

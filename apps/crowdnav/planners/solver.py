@@ -140,7 +140,8 @@ class MPCCNLP:
     def solve_realtime(self, p: np.ndarray, w0: np.ndarray, deadline: float | None = None
                        ) -> SolveOutcome:
         """Real-time iterations on the warm start's branch (`bilevel.MPCCSolver.solve_realtime`)."""
-        opts = bl.RealTimeOptions(max_iter=self.cfg.realtime_iterations, tol=self.cfg.tol)
+        opts = bl.RealTimeOptions(max_iter=self.cfg.realtime_iterations, tol=self.cfg.tol,
+                                  dual_tol=self.cfg.realtime_dual_tol)
         r = self.solver.solve_realtime(p, w0, options=opts, deadline=deadline)
         out = _outcome(r, w0)
         out.stats = r.stats

@@ -51,7 +51,7 @@ def test_blocked_goal_sicnav_p_reaches_goal():
     assert np.mean([r.branch == "solver" for r in results]) > 0.5
 
 
-@pytest.mark.parametrize("solve_mode", ["mpcc", "active_set"])
+@pytest.mark.parametrize("solve_mode", ["mpcc", "active_set", "realtime"])
 def test_doorway_blocked_sicnav_p_reaches_goal(solve_mode):
     """What our runs show (docs/planner.md): the robot waits beside the door and passes after
     the walkers without contact (19 steps by default, 22 with the active-set solve first).
@@ -61,6 +61,24 @@ def test_doorway_blocked_sicnav_p_reaches_goal(solve_mode):
     _check_limits(results)
     assert terminated and m.success
     assert m.collision_steps == 0
+
+
+def test_realtime_mode_answers_by_its_iterations_and_certifies_them():
+    """N = 3 doorway test scene 0: most calls are answered by the real-time iterations
+    (the IPOPT branch solve is only the fallback), and every answer passes the certificate."""
+    env = _env(humans=3)
+    planner = make_planner("sicnav-p", solve_mode="realtime")
+    results, _, _ = run_episode(planner, env, 0, 25)
+    _check_limits(results)
+    by = [r.status.split(":")[0] for r in results if r.branch == "solver"]
+    assert by.count("realtime") >= 0.6 * len(results), by
+    for r in results:
+        if r.branch == "solver":
+            assert r.certified
+        if r.status.startswith("realtime"):
+            st = r.info["solve_stats"]
+            assert st["converged"] and st["iterations"] <= planner.config.realtime_iterations
+            assert st["primal_residual"] <= planner.config.tol
 
 
 @pytest.mark.parametrize("scenario_set", ["blocked-goal", "doorway-blocked"])

@@ -1,0 +1,115 @@
+"""The real-time iteration (`MPCCSolver.solve_realtime`): answers, failures and bad input."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import bilevel as bl
+
+from .literature_problems import PROBLEMS, build
+
+# problems whose upper objective is convex (the Gauss-Newton QP needs that)
+CONVEX_UPPER = [p for p in PROBLEMS if p.kind in ("LP-LP", "QP-QP", "QP-LP", "LP-QP")]
+
+
+def _solvers(lp):
+    mpcc = build(lp).problem.to_mpcc()
+    return mpcc, bl.MPCCSolver(mpcc, "scholtes", side_slacks=True)
+
+
+def _primal(lp) -> np.ndarray:
+    """Positions of x and y in w (multipliers may be non-unique at degenerate answers)."""
+    b = build(lp)
+    return b.problem.index_of(ca.vertcat(b.x, b.handle.y))
+
+
+@pytest.mark.parametrize("lp", CONVEX_UPPER[:8], ids=lambda p: p.key)
+def test_realtime_reaches_the_branch_solution(lp):
+    """From a perturbed start on the branch of the active-set answer, the iterations reach
+    that answer (the same branch NLP, solved by IPOPT)."""
+    mpcc, solver = _solvers(lp)
+    ref = solver.solve()
+    if not ref.success:
+        pytest.skip(f"{lp.key}: no reference solve")
+    branch = solver.solve_active_set(w0=ref.w, rounds=0)
+    assert branch.success and branch.g_fixed is not None
+    rng = np.random.default_rng(0)
+    start = branch.w + 1e-2 * rng.standard_normal(branch.w.size)
+    rt = solver.solve_realtime(w0=start, g_fixed=branch.g_fixed,
+                               options=bl.RealTimeOptions(max_iter=30))
+    assert rt.success, rt.stats
+    assert rt.stats["converged"] and rt.stats["iterations"] <= 30
+    idx = _primal(lp)
+    assert np.allclose(rt.w[idx], branch.w[idx], atol=1e-5), (rt.w, branch.w)
+    assert abs(rt.objective - branch.objective) <= 1e-6 * max(1.0, abs(branch.objective))
+    assert rt.complementarity_residual <= 1e-9
+    # the time split adds up
+    s = rt.stats
+    assert s["eval_s"] + s["qp_s"] + s["overhead_s"] == pytest.approx(s["total_s"], rel=1e-6)
+
+
+def _circle_problem():
+    """min (x - 2)^2 + (y - 2)^2 s.t. x^2 + y^2 <= 2, y in argmin {(y - x / 2)^2 : y >= 0}:
+    a nonlinear upper-level row, so one SQP step from afar cannot be exact."""
+    yv, q = ca.SX.sym("y"), ca.SX.sym("q")
+    follower = bl.ConvexLowerLevel(yv, q, (yv - q / 2) ** 2, [-yv], name="follower")
+    prob = bl.BilevelProblem(name="circle")
+    x = prob.variable("x", 1, lb=-3, ub=3)
+    h = prob.add_lower_level(follower, parameters=x, name="f")
+    prob.minimize((x - 2) ** 2 + (h.y - 2) ** 2)
+    prob.subject_to(x**2 + h.y**2 - 2)
+    return prob, x, h
+
+
+def test_one_iteration_from_far_is_not_called_converged():
+    prob, x, h = _circle_problem()
+    mpcc = prob.to_mpcc()
+    solver = bl.MPCCSolver(mpcc, "scholtes", side_slacks=True)
+    ref = solver.solve()
+    assert ref.success
+    branch = solver.solve_active_set(w0=ref.w, rounds=0)
+    start = np.full(mpcc.n_w, 0.2)
+    one = solver.solve_realtime(w0=start, g_fixed=branch.g_fixed,
+                                options=bl.RealTimeOptions(max_iter=1))
+    assert one.stats["iterations"] == 1
+    assert not one.success and one.status == "not_converged"
+    assert max(one.stats["primal_residual"], one.stats["dual_residual"]) > 1e-6
+    many = solver.solve_realtime(w0=start, g_fixed=branch.g_fixed,
+                                 options=bl.RealTimeOptions(max_iter=50))
+    assert many.success, many.stats
+    idx = prob.index_of(ca.vertcat(x, h.y))
+    assert np.allclose(many.w[idx], branch.w[idx], atol=1e-6)
+
+
+def test_warm_result_supplies_start_and_branch():
+    lp = CONVEX_UPPER[0]
+    mpcc, solver = _solvers(lp)
+    ref = solver.solve()
+    first = solver.solve_realtime(w0=ref.w, options=bl.RealTimeOptions(max_iter=20))
+    again = solver.solve_realtime(warm=first)
+    assert np.array_equal(again.g_fixed, first.g_fixed)
+    assert np.allclose(again.w, first.w, atol=1e-8)
+
+
+@pytest.mark.parametrize("field,value", [
+    ("max_iter", 0), ("max_iter", 2.5), ("max_iter", True), ("tol", 0.0), ("tol", np.nan),
+    ("qp_solver", "nosuch"), ("line_search", "yes"), ("regularization", -1.0),
+    ("max_backtracks", -1),
+])
+def test_bad_options_name_the_field(field, value):
+    with pytest.raises(bl.OptionError, match=field):
+        bl.RealTimeOptions(**{field: value})
+
+
+def test_bad_inputs_are_refused():
+    lp = CONVEX_UPPER[0]
+    mpcc, solver = _solvers(lp)
+    with pytest.raises(bl.DeclarationError, match="g_fixed"):
+        solver.solve_realtime(g_fixed=np.ones(mpcc.n_comp + 3, bool))
+    with pytest.raises(bl.DeclarationError, match=r"w0\[0\]"):
+        solver.solve_realtime(w0=np.full(mpcc.n_w, np.nan))
+    if mpcc.n_p:
+        with pytest.raises(bl.DeclarationError, match="parameter"):
+            solver.solve_realtime(p=np.full(mpcc.n_p, np.inf))
