@@ -5,6 +5,9 @@ upper level (`BilevelProblem.add_lower_level`), and `solve` the KKT-reformulated
 strategy (direct, scholtes, penalty, fischer_burmeister) on a CasADi NLP backend. Results carry
 certificates that re-solve each lower level independently.
 
+MPC problems declare stages (`BilevelProblem.stage`, a `StageMap` in `MPCC.stages`) so that a
+previous solution shifts one stage as the next warm start (`BilevelSolver.shift`).
+
 Modules: reformulations/ (reductions with apply / lift / invert and a `Chain`), backends
 (nlpsol / conic factories), homotopy (the relaxation walk), active_set (branch solves with
 re-branching), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
@@ -53,6 +56,7 @@ from .reformulations import (
     Solution,
     make_strategy,
 )
+from .stages import StageMap
 from .symbols import casadi_name
 from .verify import Certificate, certify_lower_level
 
@@ -100,6 +104,7 @@ __all__ = [
     "RelaxedNLP",
     "SideSlacks",
     "Solution",
+    "StageMap",
     "UnknownStrategyError",
     "build_nlp_solver",
     "build_qp_solver",

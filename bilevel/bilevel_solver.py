@@ -8,6 +8,7 @@ carries a certificate that re-solves each lower level independently (`bilevel.ve
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -124,6 +125,21 @@ class BilevelSolver:
         )
         cert = self.certificate(res.w, p, res) if self.certify else None
         return BilevelResult(prob, res, p, cert)
+
+    def shift(self, result: BilevelResult,
+              fill: Callable[[np.ndarray], np.ndarray | None] | None = None) -> BilevelResult:
+        """`result` moved one stage forward as the next control step's warm start, with the
+        stages declared by `BilevelProblem.stage` (see `MPCCSolver.shift`): each declared symbol
+        of stage t takes the value of its counterpart (same position) of stage t+1, the last
+        stage keeps its values, global ones are unchanged; multipliers and the branch move the
+        same way. `fill(w)` may overwrite the last stage of the decision vector w (write it by
+        expression, ``w[problem.index_of(x_last)] = ...``; in place or returning a new w).
+
+        Read the warm start by expression (`value`); pass it as ``warm=`` (or its ``w`` as
+        ``w0``) to the next solve. It carries no certificate.
+        """
+        res = self.mpcc_solver.shift(result.mpcc_result, fill)
+        return BilevelResult(self.problem, res, result.parameter_values, None)
 
     def certificate(self, w: np.ndarray, p: np.ndarray, res: MPCCResult) -> Certificate:
         cert = Certificate(res.complementarity_residual, res.constraint_violation)

@@ -24,6 +24,7 @@ import numpy as np
 
 from .errors import DeclarationError, MPCCFormatError
 from .kernels import KernelRows, check_kernel_rows
+from .stages import StageMap, check_stage_map
 from .symbols import (
     SymbolIndex,
     as_bounds,
@@ -69,7 +70,9 @@ class MPCC:
     Shapes: w (n_w), p (n_p), g (n_g), G and H (n_comp). Bounds are float vectors (+-inf allowed,
     +-1e20 is read as infinity); `w0` is the default initial point, `p0` default parameters.
     `kernels`: `KernelRows` blocks of g (as `BilevelProblem.kernel` writes them); their rows are
-    checked at construction.
+    checked at construction. `stages`: a `bilevel.stages.StageMap` (the stage of every variable,
+    row and pair, as `BilevelProblem.stage` declares them; None: everything global), checked at
+    construction (sizes, coupling rule).
     """
 
     w: ca.SX
@@ -91,6 +94,7 @@ class MPCC:
     name: str = "mpcc"
     meta: dict = field(default_factory=dict)
     kernels: tuple[KernelRows, ...] = ()
+    stages: StageMap | None = None
 
     def __post_init__(self) -> None:
         self.w = as_symbol_vector(self.w, f"{self.name}: w")
@@ -142,6 +146,7 @@ class MPCC:
         self.kinds = classify_pairs(self.lbG, self.lbH, self.ubH)
         self.kernels = tuple(self.kernels or ())
         check_kernel_rows(self.kernels, self.w, self.p, self.g, self.name)
+        self.stages = check_stage_map(self.stages, self.w, self.g, self.G, self.H, self.name)
 
     # --- sizes -------------------------------------------------------------------------------
     @property
@@ -317,6 +322,12 @@ class CanonicalMPCC:
     parent: CanonicalMPCC | None = None
     side_values: ca.Function | None = None  # (parent z, p) -> the sides that became slacks
     kernels: tuple = ()  # the source's kernels (positions unchanged: rows and z are appended)
+    stages: StageMap | None = None  # over z, g and these pairs; None: everything global
+
+    def __post_init__(self) -> None:
+        n = (int(self.z.numel()), int(self.g.numel()), int(self.G.numel()))
+        self.stages = (StageMap.unstaged(*n) if self.stages is None
+                       else self.stages.sized(*n, f"{self.source.name}: canonical MPCC"))
 
     @property
     def n_comp(self) -> int:
@@ -435,6 +446,13 @@ def load_json(path: str | Path) -> MPCC:
                 f"of size {fn.size1_in(0) if fn.n_in() else 0}"
             )
         exprs[key] = fn(w)
+    stages = None
+    if data.get("stages") is not None:
+        try:
+            stages = check_stage_map(StageMap.from_dict(data["stages"], "stages"), w,
+                                     exprs["g_fun"], exprs["G_fun"], exprs["H_fun"], "stages")
+        except DeclarationError as exc:
+            raise MPCCFormatError(f"{path}: key 'stages': {exc}") from exc
     return MPCC(
         w=w,
         f=exprs["f_fun"],
@@ -452,6 +470,7 @@ def load_json(path: str | Path) -> MPCC:
         w0=_bounds_from_json(data, "w0", path),
         name=path.name.split(".")[0],
         meta={"file": str(path)},
+        stages=stages,
     )
 
 
@@ -486,4 +505,6 @@ def save_json(m: MPCC, path: str | Path) -> None:
         "lbH": _finite_list(m.lbH),
         "ubH": _finite_list(m.ubH),
     }
+    if m.stages.staged:  # optional key: files without it read as unstaged
+        data["stages"] = m.stages.to_dict()
     Path(path).write_text(json.dumps(data))

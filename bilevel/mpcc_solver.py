@@ -11,7 +11,7 @@ back through the chain; multistart, a strategy portfolio and a deadline sit on t
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -289,6 +289,69 @@ class MPCCSolver:
                           "active_set", self.backend, polished=True, x=res.x, lam_x=res.lam_x,
                           lam_g=res.lam_g, z=z, nlp_status=res.status,
                           solution=Solution(res.x, res.lam_x, res.lam_g).truncate(m.n_w, m.n_g))
+
+    # --- MPC: shifted warm starts --------------------------------------------------------------
+    def shift(self, result: MPCCResult,
+              fill: Callable[[np.ndarray], np.ndarray | None] | None = None) -> MPCCResult:
+        """`result` moved one stage forward with the MPCC's stage map (`MPCC.stages`), as the
+        next control step's warm start: every vector of the result (w, z, the NLP's x and its
+        multipliers lam_x / lam_g, the mapped-back `solution`, the branch `g_fixed`) gets the
+        values of stage t+1 at stage t, matched by position within the stage, the last stage
+        repeated, global entries unchanged (`bilevel.stages.StageMap.shift`).
+
+        `fill(w)` may then overwrite the last stage of the MPCC variables w (in place, or by
+        returning a new w); those values are copied into z and x, whose own appended entries of
+        the last stage (lifted variables, slacks) stay repeated. The answer has status
+        "shifted"; pass it as `warm` (or its `w` as w0) to the next solve. Raises
+        DeclarationError when nothing is staged or the stages differ in size.
+        """
+        t0 = time.perf_counter()
+        m, cm = self.mpcc, self.canonical
+        w = m.stages.shift(np.asarray(result.w, dtype=float), fill=fill)
+
+        def with_w(vec: np.ndarray | None, stages) -> np.ndarray | None:
+            if vec is None:
+                return None
+            out = stages.shift(np.asarray(vec, dtype=float))
+            out[: m.n_w] = w
+            return out
+
+        def dual(vec: np.ndarray | None, stages, over: str) -> np.ndarray | None:
+            return None if vec is None else stages.shift(np.asarray(vec, dtype=float), over)
+
+        z = with_w(result.z, cm.stages)
+        x = lam_x = lam_g = None
+        nlp = self._nlp_of(result)
+        if nlp is not None:
+            x = with_w(result.x, nlp.stages)
+            lam_x = dual(result.lam_x, nlp.stages, "variables")
+            lam_g = dual(result.lam_g, nlp.stages, "rows")
+        solution = None
+        if result.solution is not None:
+            sol = result.solution
+            solution = Solution(w.copy(), dual(sol.lam_x, m.stages, "variables"),
+                                dual(sol.lam_g, m.stages, "rows"))
+        g_fixed = getattr(result, "g_fixed", None)
+        out = MPCCResult(w, np.nan, "shifted", False, 0, 0.0, np.nan, np.nan, result.strategy,
+                         result.nlp, polished=result.polished, x=x, lam_x=lam_x, lam_g=lam_g,
+                         z=z, nlp_status="shifted", solution=solution)
+        if g_fixed is not None:
+            out.g_fixed = cm.stages.shift(np.asarray(g_fixed, dtype=bool), "pairs")
+        out.wall_time_s = time.perf_counter() - t0
+        return out
+
+    def _nlp_of(self, result: MPCCResult) -> RelaxedNLP | None:
+        """The NLP whose point `result.x` is (the branch NLP for active-set answers, else the
+        strategy's), or None when x is missing or fits neither."""
+        if result.x is None:
+            return None
+        nlp = self.relaxed
+        if result.strategy == "active_set" and self._active_set is not None:
+            nlp = self._active_set.nlp
+        n_x = int(nlp.x.numel())
+        ok = np.asarray(result.x).size == n_x and (
+            result.lam_g is None or np.asarray(result.lam_g).size == int(nlp.g.numel()))
+        return nlp if ok else None
 
     def _polish(self, z: np.ndarray, p_val: np.ndarray) -> tuple[Any, int]:
         """The branch of the homotopy's answer z (`ActiveSetSolver`); used if feasible and not

@@ -9,11 +9,16 @@ variables y_k and multipliers (lam_k, nu_k) become symbols the upper level may u
 BilevelJuMP's `DualOf`). `to_mpcc()` replaces every lower level by its KKT system, derived once per
 distinct lower level and applied to each instance's arguments, which keeps building N x T
 instances cheap.
+
+MPC problems declare their stage structure: inside ``with prob.stage(t):`` (or with
+``stage=t``) variables, constraints, kernels and lower-level instances belong to step t;
+everything else is global. `to_mpcc()` writes it as the MPCC's `bilevel.stages.StageMap`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -24,6 +29,7 @@ from .kernels import KernelRows, check_kernel_function
 from .kkt import KKTSystem, derive_kkt
 from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC
+from .stages import GLOBAL, StageMap, first_coupling_violation, stage_value
 from .symbols import (
     ExprLike,
     SymbolIndex,
@@ -45,6 +51,7 @@ class LowerLevelHandle:
     lam: ca.SX  # inequality multipliers (>= 0), one per row of g
     nu: ca.SX  # equality multipliers (free), one per row of h
     y_init: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stage: int | None = None  # its y, lam, nu, KKT rows and pairs belong to this stage
 
     def dual(self, constraint: str | int) -> ca.SX:
         """The multiplier of a named (or indexed) lower-level constraint, like `DualOf`."""
@@ -100,6 +107,9 @@ class BilevelProblem:
         self._named: dict[str, ca.SX] = {}  # variables declared with `variable(name, ...)`
         self._kernels: list[KernelRows] = []
         self._index: SymbolIndex | None = None  # of decision_vector(), rebuilt after additions
+        self._x_stage: list[int | None] = []  # per block of _x
+        self._con_stage: list[int | None] = []  # per block of _cons
+        self._stage: int | None = None  # the stage of the enclosing `with stage(t)` block
         if upper_variables is not None:
             x = as_symbol_vector(upper_variables, f"{name}: upper_variables")
             self._add_variable_symbols(x, lbx, ubx, x0, "upper_variables")
@@ -114,14 +124,44 @@ class BilevelProblem:
         for c in constraints or []:
             self.subject_to(c)
 
+    # --- stages -------------------------------------------------------------------------------
+    @contextmanager
+    def stage(self, t: int) -> Iterator[int]:
+        """Declarations inside ``with prob.stage(t):`` belong to stage t (an integer >= 0):
+        variables, constraints, kernels and lower-level instances (with their multipliers, KKT
+        rows and complementarity pairs). Outside any block they are global. Blocks of another
+        stage do not nest."""
+        t = stage_value(t, f"{self.name}: stage")
+        if t is None:
+            raise DeclarationError(f"{self.name}: stage(None) is not a stage; declare global "
+                                   "entries outside any stage block")
+        if self._stage is not None and self._stage != t:
+            raise DeclarationError(f"{self.name}: stage({t}) inside stage({self._stage}); "
+                                   "stage blocks do not nest")
+        outer, self._stage = self._stage, t
+        try:
+            yield t
+        finally:
+            self._stage = outer
+
+    def _declared_stage(self, stage: object, what: str) -> int | None:
+        """The stage of a declaration: its `stage=` keyword, else the enclosing block's."""
+        t = stage_value(stage, f"{self.name}: stage of {what}")
+        if t is not None and self._stage is not None and t != self._stage:
+            raise DeclarationError(f"{self.name}: {what} declared with stage={t} inside "
+                                   f"stage({self._stage})")
+        return self._stage if t is None else t
+
     # --- declaration --------------------------------------------------------------------------
     def _add_variable_symbols(
-        self, x: ca.SX, lb: object, ub: object, init: object, label: str | None = None
+        self, x: ca.SX, lb: object, ub: object, init: object, label: str | None = None,
+        stage: int | None = None,
     ) -> None:
         n = int(x.numel())
         self._index = None
         label = str(x) if label is None else label
         self._x.append(x)
+        self._x_stage.append(stage)
         self._lbx.append(as_bounds(lb, n, -np.inf, f"{self.name}: lower bound of {label}"))
         self._ubx.append(as_bounds(ub, n, np.inf, f"{self.name}: upper bound of {label}"))
         what = f"{self.name}: initial value of {label}"
@@ -135,11 +175,14 @@ class BilevelProblem:
             )
 
     def variable(
-        self, name: str, size: int = 1, lb: object = None, ub: object = None, init: object = None
+        self, name: str, size: int = 1, lb: object = None, ub: object = None, init: object = None,
+        *, stage: int | None = None,
     ) -> ca.SX:
-        """A new upper-level decision variable (SX column of `size`)."""
+        """A new upper-level decision variable (SX column of `size`), of `stage` (default: the
+        enclosing `stage` block's, else global)."""
+        t = self._declared_stage(stage, f"variable {name!r}")
         x = ca.SX.sym(str(name), _size(size, f"{self.name}: size of variable {name!r}"))
-        self._add_variable_symbols(x, lb, ub, init, str(name))
+        self._add_variable_symbols(x, lb, ub, init, str(name), t)
         self._named[name] = x
         return x
 
@@ -159,34 +202,42 @@ class BilevelProblem:
         self._objective = f
 
     def subject_to(
-        self, expr: ExprLike, lb: object = -np.inf, ub: object = 0.0, name: str | None = None
+        self, expr: ExprLike, lb: object = -np.inf, ub: object = 0.0, name: str | None = None,
+        *, stage: int | None = None,
     ) -> None:
-        """Upper-level constraint lb <= expr <= ub (by default expr <= 0)."""
+        """Upper-level constraint lb <= expr <= ub (by default expr <= 0), of `stage` (default:
+        the enclosing `stage` block's, else global)."""
         c = as_expression_vector(expr, f"{self.name}: constraint")
         n = int(c.numel())
         label = name or f"c{len(self._cons)}"
+        t = self._declared_stage(stage, f"constraint {label!r}")
         lo = as_bounds(lb, n, -np.inf, f"{self.name}: lower bound of constraint {label}")
         hi = as_bounds(ub, n, np.inf, f"{self.name}: upper bound of constraint {label}")
         if np.any(lo > hi):
             raise DeclarationError(f"{self.name}: constraint {label} has lb > ub")
         self._cons.append(c)
+        self._con_stage.append(t)
         self._lbc.append(lo)
         self._ubc.append(hi)
         self._con_names.append(label)
 
-    def equal(self, expr: ExprLike, value: object = 0.0, name: str | None = None) -> None:
-        """Upper-level equality expr == value."""
-        self.subject_to(expr, value, value, name)
+    def equal(self, expr: ExprLike, value: object = 0.0, name: str | None = None, *,
+              stage: int | None = None) -> None:
+        """Upper-level equality expr == value (`stage` as in `subject_to`)."""
+        self.subject_to(expr, value, value, name, stage=stage)
 
-    def kernel(self, fun: ca.Function, arguments: Sequence[ExprLike], name: str) -> list[ca.SX]:
+    def kernel(self, fun: ca.Function, arguments: Sequence[ExprLike], name: str, *,
+               stage: int | None = None) -> list[ca.SX]:
         """Evaluate ``fun`` at each argument column as lifted variables (see
         `bilevel.kernels`): returns ``z_k`` (n_o-vectors) with rows ``z_k = fun(a_k)``.
 
         Each argument entry must be one decision variable (times a constant) or an expression
         of parameters only; lift anything else to a variable first. Solvers that know kernels
-        differentiate ``fun`` once for all k instead of expanding every copy.
+        differentiate ``fun`` once for all k instead of expanding every copy. The outputs and
+        rows belong to `stage` (as in `variable`).
         """
         check_kernel_function(fun, name)
+        t = self._declared_stage(stage, f"kernel {name!r}")
         n_a, n_o = int(fun.nnz_in(0)), int(fun.nnz_out(0))
         cols = [as_expression_vector(a, f"{self.name}: kernel {name!r} argument") for a in
                 arguments]
@@ -200,11 +251,11 @@ class BilevelProblem:
             raise DeclarationError(f"{self.name}: kernel {name!r} needs at least one argument")
         if name in self._named or any(k.name == name for k in self._kernels):
             raise DeclarationError(f"{self.name}: the name {name!r} is taken")
-        z = self.variable(name, n_o * len(cols))
+        z = self.variable(name, n_o * len(cols), stage=t)
         row = sum(int(c.numel()) for c in self._cons)
         out = int(self.x.numel()) - n_o * len(cols)
         rows = [z[k * n_o:(k + 1) * n_o] - fun(a) for k, a in enumerate(cols)]
-        self.equal(ca.vertcat(*rows), name=name)
+        self.equal(ca.vertcat(*rows), name=name, stage=t)
         self._kernels.append(KernelRows(name, fun, ca.horzcat(*cols), out, row))
         return [z[k * n_o:(k + 1) * n_o] for k in range(len(cols))]
 
@@ -215,8 +266,10 @@ class BilevelProblem:
         *,
         name: str | None = None,
         y_init: object = None,
+        stage: int | None = None,
     ) -> LowerLevelHandle:
-        """Attach an instance of `lower_level` with `parameters` (expression, size n_p)."""
+        """Attach an instance of `lower_level` with `parameters` (expression, size n_p); its
+        variables, multipliers, KKT rows and pairs belong to `stage` (as in `variable`)."""
         if not isinstance(lower_level, ConvexLowerLevel):
             raise DeclarationError(
                 f"{self.name}: add_lower_level expects a ConvexLowerLevel, "
@@ -224,6 +277,7 @@ class BilevelProblem:
             )
         ll = lower_level
         label = name or f"{ll.name}_{len(self.lower_levels)}"
+        t = self._declared_stage(stage, f"lower level {label!r}")
         if any(h.name == label for h in self.lower_levels):
             raise DeclarationError(f"{self.name}: a lower level named {label!r} exists already")
         q = as_expression_vector(parameters, f"{self.name}: parameters of {label}")
@@ -239,6 +293,7 @@ class BilevelProblem:
             lam=ca.SX.sym(f"{label}.lam", ll.n_g),
             nu=ca.SX.sym(f"{label}.nu", ll.n_h),
             y_init=as_bounds(y_init, ll.n_y, 0.0, f"{self.name}: y_init of {label}"),
+            stage=t,
         )
         self.lower_levels.append(handle)
         self._index = None
@@ -353,12 +408,21 @@ class BilevelProblem:
             ubw += [np.full(ll.n_y, np.inf), np.full(ll.n_g, np.inf), np.full(ll.n_h, np.inf)]
         del n_x
         n_comp = sum(int(e.numel()) for e in G_parts)
+        g = ca.vertcat(*g_parts) if g_parts else ca.SX(0, 1)
+        G = ca.vertcat(*G_parts) if G_parts else ca.SX(0, 1)
+        H = ca.vertcat(*H_parts) if H_parts else ca.SX(0, 1)
+        stages = self._stage_map()
+        bad = first_coupling_violation(stages, w, g, G, H)
+        if bad is not None:
+            label = (self._row_label(bad.index) if bad.kind == "row"
+                     else self._pair_label(bad.index))
+            raise DeclarationError(bad.message(self.name, label, repr(w[bad.variable].name())))
         return MPCC(
             w=w,
             f=self._objective,
-            g=ca.vertcat(*g_parts) if g_parts else ca.SX(0, 1),
-            G=ca.vertcat(*G_parts) if G_parts else ca.SX(0, 1),
-            H=ca.vertcat(*H_parts) if H_parts else ca.SX(0, 1),
+            g=g,
+            G=G,
+            H=H,
             p=self.p,
             lbw=np.concatenate(lbw),
             ubw=np.concatenate(ubw),
@@ -370,7 +434,54 @@ class BilevelProblem:
             p0=self.p0,
             name=self.name,
             kernels=tuple(self._kernels),
+            stages=stages,
         )
+
+    def _stage_map(self) -> StageMap:
+        """Stages of w (see `decision_vector`), of g and of the pairs, as `to_mpcc` writes them:
+        declared blocks first, then per lower level its y, lam, nu, KKT rows and pairs."""
+        def st(t: int | None) -> int:
+            return GLOBAL if t is None else t
+
+        var = [np.full(int(x.numel()), st(t)) for x, t in zip(self._x, self._x_stage,
+                                                              strict=True)]
+        rows = [np.full(int(c.numel()), st(t)) for c, t in zip(self._cons, self._con_stage,
+                                                               strict=True)]
+        pairs = []
+        for h in self.lower_levels:
+            ll, t = h.lower_level, st(h.stage)
+            var.append(np.full(ll.n_y + ll.n_g + ll.n_h, t))
+            rows.append(np.full(ll.n_y + ll.n_h, t))
+            pairs.append(np.full(ll.n_g, t))
+        cat = lambda parts: np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+        return StageMap(cat(var), cat(rows), cat(pairs))
+
+    def _row_label(self, row: int) -> str:
+        """What row `row` of the MPCC's g is, in declaration terms (for error messages)."""
+        start = 0
+        for c, name in zip(self._cons, self._con_names, strict=True):
+            if row < start + int(c.numel()):
+                return f"constraint {name!r} (entry {row - start})"
+            start += int(c.numel())
+        for h in self.lower_levels:
+            ll = h.lower_level
+            if row < start + ll.n_y:
+                return f"stationarity row {row - start} of lower level {h.name!r}"
+            start += ll.n_y
+            if row < start + ll.n_h:
+                return f"equality {ll.equality_names[row - start]!r} of lower level {h.name!r}"
+            start += ll.n_h
+        return f"row {row}"
+
+    def _pair_label(self, pair: int) -> str:
+        start = 0
+        for h in self.lower_levels:
+            ll = h.lower_level
+            if pair < start + ll.n_g:
+                return (f"complementarity pair of inequality "
+                        f"{ll.inequality_names[pair - start]!r} of lower level {h.name!r}")
+            start += ll.n_g
+        return f"pair {pair}"
 
     def __repr__(self) -> str:
         return (

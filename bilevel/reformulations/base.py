@@ -5,7 +5,8 @@ A reduction maps a problem to another: ``apply(problem) -> (new problem, inverse
 inverse data)`` maps a primal-dual solution back. `Chain` composes reductions and inverts in
 reverse. Every reduction here keeps the source's variables and rows as a prefix of the new
 problem's (new variables and rows are appended), so kernel positions survive and the inverse
-is a truncation; `Solution.truncate` is that inverse.
+is a truncation; `Solution.truncate` is that inverse. Each also extends the problem's stage map
+(`bilevel.stages.StageMap`) by the stages of what it appends.
 
 Every strategy is the last reduction: it sees a `CanonicalMPCC` (only standard pairs
 0 <= G _|_ H >= 0) and returns a `RelaxedNLP` whose last parameter is the homotopy parameter
@@ -23,6 +24,7 @@ import numpy as np
 
 from ..errors import DeclarationError
 from ..mpcc import CanonicalMPCC
+from ..stages import GLOBAL, StageMap
 from ..symbols import single_variable_terms
 
 _TRUE, _FALSE = ("true", "yes", "1", "on"), ("false", "no", "0", "off")
@@ -228,7 +230,9 @@ class Chain:
 class RelaxedNLP:
     """min f(x, p, sigma) s.t. lbg <= g <= ubg, lbx <= x <= ubx; x[:n_z] are the MPCC variables.
 
-    `kernels` (`bilevel.kernels.KernelRows`) are the source's, at unchanged positions."""
+    `kernels` (`bilevel.kernels.KernelRows`) are the source's, at unchanged positions.
+    `stages` maps x and g to stages (the source's map extended: sign and complementarity rows
+    take their pair's stage, extra variables are global); its pairs are the source's pairs."""
 
     x: ca.SX
     p: ca.SX  # [mpcc parameters; sigma]
@@ -242,6 +246,12 @@ class RelaxedNLP:
     extra_x0: np.ndarray  # initial values of the variables after z
     kernels: tuple = ()
     n_g_source: int = -1  # rows of the canonical MPCC (a prefix of g); -1: all of g
+    stages: StageMap | None = None  # None: everything global (no pairs)
+
+    def __post_init__(self) -> None:
+        n_x, n_g = int(self.x.numel()), int(self.g.numel())
+        self.stages = (StageMap.unstaged(n_x, n_g, 0) if self.stages is None else
+                       self.stages.sized(n_x, n_g, self.stages.pairs.size, "relaxed NLP"))
 
     def x0(self, z0: np.ndarray) -> np.ndarray:
         return np.concatenate([np.asarray(z0, dtype=float).ravel(), self.extra_x0])
@@ -286,6 +296,7 @@ class SignSplit:
     lbz: np.ndarray
     ubz: np.ndarray
     rows: ca.SX  # expressions that must be >= 0
+    sides: np.ndarray  # per row its side in [G; H] (index i < n_comp: G_i, else H_{i-n_comp})
 
 
 def split_sign_conditions(cm: CanonicalMPCC) -> SignSplit:
@@ -298,7 +309,7 @@ def split_sign_conditions(cm: CanonicalMPCC) -> SignSplit:
     sides = ca.vertcat(cm.G, cm.H)
     n = int(sides.numel())
     if n == 0:
-        return SignSplit(lbz, ubz, ca.SX(0, 1))
+        return SignSplit(lbz, ubz, ca.SX(0, 1), np.zeros(0, dtype=int))
     var, coef, _, rest = single_variable_terms(sides, cm.z)
     keep = []
     for i in range(n):
@@ -311,7 +322,7 @@ def split_sign_conditions(cm: CanonicalMPCC) -> SignSplit:
         else:
             ubz[j] = min(ubz[j], -cval / a)
     rows = sides[keep] if keep else ca.SX(0, 1)
-    return SignSplit(lbz, ubz, rows)
+    return SignSplit(lbz, ubz, rows, np.asarray(keep, dtype=int))
 
 
 def relaxed_nlp(
@@ -333,6 +344,12 @@ def relaxed_nlp(
     n_e = int(extra_x.numel())
     n_sign = int(signs.rows.numel())
     g = ca.vertcat(cm.g, signs.rows, comp_rows)
+    pair_stages = cm.stages.pairs
+    n_comp_rows = int(comp_rows.numel())
+    comp_stages = (pair_stages if n_comp_rows == pair_stages.size
+                   else np.full(n_comp_rows, GLOBAL))  # one row per pair, else global
+    stages = cm.stages.extend(np.full(n_e, GLOBAL), np.concatenate(
+        [pair_stages[signs.sides % max(cm.n_comp, 1)], comp_stages]))
     return RelaxedNLP(
         x=ca.vertcat(cm.z, extra_x),
         p=ca.vertcat(cm.p, sigma),
@@ -346,4 +363,5 @@ def relaxed_nlp(
         extra_x0=np.zeros(n_e) if extra_x0 is None else extra_x0,
         kernels=tuple(cm.kernels),
         n_g_source=int(cm.g.numel()),
+        stages=stages,
     )

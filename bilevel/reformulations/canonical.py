@@ -3,7 +3,8 @@
 Per pair kind (`bilevel.mpcc.PairKind`): standard pairs shift H by its lower bound (a finite
 upper bound becomes a row); upper-only pairs flip H; H-free pairs become G = 0; box pairs with
 a proper box lift G = a - b into two new variables (a >= 0 against H - l, b >= 0 against u - H).
-Variables and rows are appended after the source's, so the inverse is a truncation.
+Variables and rows are appended after the source's, so the inverse is a truncation; each
+appended variable and row, and each rewritten pair, takes the stage of the pair it comes from.
 """
 
 from __future__ import annotations
@@ -43,7 +44,10 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
     a = ca.SX.sym("lift_pos", len(box_lift))
     b = ca.SX.sym("lift_neg", len(box_lift))
     lift_index = {i: k for k, i in enumerate(box_lift)}
+    pair_stages = m.stages.pairs
+    row_stages, new_pair_stages = [], []  # of the appended rows and the canonical pairs
     for i, kind in enumerate(m.kinds):
+        n_rows, n_pairs = len(g_extra), len(G_list)
         Gi, Hi, l, u = m.G[i], m.H[i], m.lbH[i], m.ubH[i]
         if kind is PairKind.STANDARD:
             G_list.append(Gi)
@@ -82,6 +86,8 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
                 g_extra.append(Gi)
                 lbg_extra.append(0.0)
                 ubg_extra.append(0.0)
+        row_stages += [pair_stages[i]] * (len(g_extra) - n_rows)
+        new_pair_stages += [pair_stages[i]] * (len(G_list) - n_pairs)
     z = ca.vertcat(m.w, a, b)
     n_l = 2 * len(box_lift)
     lbz = np.concatenate([lbw, np.zeros(n_l)])
@@ -101,6 +107,8 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
         H=ca.vertcat(*H_list) if H_list else ca.SX(0, 1),
         n_lifted=n_l,
         kernels=tuple(m.kernels),
+        stages=m.stages.extend(np.tile(pair_stages[np.asarray(box_lift, dtype=int)], 2),
+                               row_stages, new_pair_stages),
     )
 
 

@@ -6,7 +6,8 @@ The same problem with every complementarity side that is not a single variable
 Solvers then keep ``s >= 0`` as a bound, which interior-point iterates never violate;
 penalty products ``s * H`` stay nonnegative, so the penalised objective is bounded
 below along the way (with general rows ``G(z)``, iterates with ``G < 0`` can make
-``G H`` arbitrarily negative and the solver wanders off).
+``G H`` arbitrarily negative and the solver wanders off). A slack and its row take the stage of
+their side's pair.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ def add_side_slacks(cm: CanonicalMPCC) -> CanonicalMPCC:
     for k, i in enumerate(lift):
         new_sides[i] = s[k]
     nc = cm.n_comp
+    side_stages = cm.stages.pairs[np.asarray(lift, dtype=int) % nc]
     return CanonicalMPCC(
         source=cm.source,
         z=ca.vertcat(cm.z, s),
@@ -55,6 +57,7 @@ def add_side_slacks(cm: CanonicalMPCC) -> CanonicalMPCC:
         parent=cm,
         side_values=ca.Function("side_values", [cm.z, cm.p], [sides[lift]]),
         kernels=tuple(cm.kernels),
+        stages=cm.stages.extend(side_stages, side_stages),
     )
 
 
