@@ -51,7 +51,7 @@ def _stage_array(values: object, what: str) -> np.ndarray:
     bad = np.flatnonzero(~np.isfinite(raw) | (raw != np.round(raw)) | (raw < GLOBAL))
     if bad.size:
         i = int(bad[0])
-        raise DeclarationError(f"{what}[{i}] = {raw[i]!r}: stages must be integers >= -1 "
+        raise DeclarationError(f"{what}[{i}] = {float(raw[i])}: stages must be integers >= -1 "
                                "(-1: global)")
     arr = raw.astype(int)
     arr.flags.writeable = False
