@@ -10,7 +10,8 @@ previous solution shifts one stage as the next warm start (`BilevelSolver.shift`
 
 Modules: reformulations/ (reductions with apply / lift / invert and a `Chain`), backends
 (nlpsol / conic factories), homotopy (the relaxation walk), active_set (branch solves with
-re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
+re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), stages (stage
+maps and shifts), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
 Applications use only the names exported here.
 """
 
@@ -44,8 +45,8 @@ from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC, CanonicalMPCC, PairKind, PointAssessment
 from .mpcc_solver import MPCCResult, MPCCSolver, solve_mpcc
 from .problem import BilevelProblem, LowerLevelHandle
-from .realtime import REALTIME_QP_SOLVERS, RealTimeOptions, RealTimeResult, RealTimeSolver
 from .qualification import QualificationReport, check_licq, check_lower_level, check_slater
+from .realtime import REALTIME_QP_SOLVERS, RealTimeOptions, RealTimeResult, RealTimeSolver
 from .reformulations import (
     STRATEGIES,
     Canonicalize,

@@ -17,6 +17,7 @@ import numpy as np
 
 from .mpcc_solver import MPCCResult, MPCCSolver
 from .problem import BilevelProblem, LowerLevelHandle
+from .realtime import RealTimeOptions
 from .stationarity import StationarityChecker
 from .symbols import finite_vector
 from .verify import Certificate, certify_lower_level
@@ -112,10 +113,7 @@ class BilevelSolver:
     ) -> BilevelResult:
         """Solve at `parameter_values` (default: declared values) from `w0` or a warm result."""
         prob = self.problem
-        n_p = int(prob.p.numel())
-        p = prob.p0 if parameter_values is None else finite_vector(
-            parameter_values, n_p, f"{prob.name}: parameter_values")
-        p = np.asarray(p, dtype=float).ravel()
+        p = self._parameter_vector(parameter_values)
         if isinstance(w0, dict):
             w0 = prob.initial_guess(w0)
         if w0 is not None:
@@ -125,6 +123,36 @@ class BilevelSolver:
         )
         cert = self.certificate(res.w, p, res) if self.certify else None
         return BilevelResult(prob, res, p, cert)
+
+    def solve_realtime(
+        self,
+        parameter_values: object = None,
+        w0: np.ndarray | dict | None = None,
+        *,
+        warm: BilevelResult | None = None,
+        options: RealTimeOptions | None = None,
+        deadline: float | None = None,
+    ) -> BilevelResult:
+        """A real-time call (MPC mode, `MPCCSolver.solve_realtime`): a few Gauss-Newton SQP
+        iterations on one branch, from `w0` or `warm` (typically `shift` of the previous
+        answer: its plan and its branch), at `parameter_values`."""
+        prob = self.problem
+        p = self._parameter_vector(parameter_values)
+        if isinstance(w0, dict):
+            w0 = prob.initial_guess(w0)
+        if w0 is not None:
+            w0 = finite_vector(w0, self.mpcc.n_w, f"{prob.name}: w0")
+        res = self.mpcc_solver.solve_realtime(
+            p, w0, warm=None if warm is None else warm.mpcc_result, options=options,
+            deadline=deadline)
+        cert = self.certificate(res.w, p, res) if self.certify else None
+        return BilevelResult(prob, res, p, cert)
+
+    def _parameter_vector(self, parameter_values: object) -> np.ndarray:
+        prob = self.problem
+        p = prob.p0 if parameter_values is None else finite_vector(
+            parameter_values, int(prob.p.numel()), f"{prob.name}: parameter_values")
+        return np.asarray(p, dtype=float).ravel()
 
     def shift(self, result: BilevelResult,
               fill: Callable[[np.ndarray], np.ndarray | None] | None = None) -> BilevelResult:

@@ -28,10 +28,10 @@ from .backends import (
 from .errors import DeclarationError, UnknownStrategyError
 from .homotopy import HomotopyStep, walk
 from .mpcc import MPCC, CanonicalMPCC
+from .realtime import RealTimeOptions, RealTimeSolver, check_realtime_available
 from .reformulations import HomotopyOptions, make_strategy
 from .reformulations.base import Chain, RelaxedNLP, Solution
 from .reformulations.canonical import Canonicalize
-from .realtime import RealTimeOptions, RealTimeSolver, check_realtime_available
 from .reformulations.side_slacks import SideSlacks, add_side_slacks
 from .symbols import casadi_name, finite_vector
 
@@ -339,14 +339,12 @@ class MPCCSolver:
             sol = result.solution
             solution = Solution(w.copy(), dual(sol.lam_x, m.stages, "variables"),
                                 dual(sol.lam_g, m.stages, "rows"))
-        g_fixed = getattr(result, "g_fixed", None)
-        out = MPCCResult(w, np.nan, "shifted", False, 0, 0.0, np.nan, np.nan, result.strategy,
-                         result.nlp, polished=result.polished, x=x, lam_x=lam_x, lam_g=lam_g,
-                         z=z, nlp_status="shifted", solution=solution)
-        if g_fixed is not None:
-            out.g_fixed = cm.stages.shift(np.asarray(g_fixed, dtype=bool), "pairs")
-        out.wall_time_s = time.perf_counter() - t0
-        return out
+        g_fixed = None if result.g_fixed is None else cm.stages.shift(
+            np.asarray(result.g_fixed, dtype=bool), "pairs")
+        return MPCCResult(w, np.nan, "shifted", False, 0, time.perf_counter() - t0, np.nan,
+                          np.nan, result.strategy, result.nlp, polished=result.polished, x=x,
+                          lam_x=lam_x, lam_g=lam_g, z=z, nlp_status="shifted",
+                          solution=solution, g_fixed=g_fixed)
 
     def _nlp_of(self, result: MPCCResult) -> RelaxedNLP | None:
         """The NLP whose point `result.x` is (the branch NLP for active-set answers, else the
@@ -356,6 +354,8 @@ class MPCCSolver:
         nlp = self.relaxed
         if result.strategy == "active_set" and self._active_set is not None:
             nlp = self._active_set.nlp
+        elif result.strategy == "realtime":
+            nlp = self._exact_branch_solver().nlp
         n_x = int(nlp.x.numel())
         ok = np.asarray(result.x).size == n_x and (
             result.lam_g is None or np.asarray(result.lam_g).size == int(nlp.g.numel()))

@@ -182,21 +182,25 @@ class StepRecord:
     a_ego: float
     u: float
     a_human: float
-    predicted_a_human: list[float]
+    predicted_a_human: list[float]  # the plan's human response at stage t = 0..T-1
+    predicted_a_ego: list[float]  # the plan's ego accelerations
+    predicted_states: list[list[float]]  # the plan's states x_1..x_T
     call_ms: float
     iterations: int
     converged: bool
-    status: str
+    answered_by: str
 
 
 def closed_loop(cfg: MergeConfig | None = None, steps: int = 50, mode: str = "realtime",
-                mpc: MergeMPC | None = None, solver: bl.BilevelSolver | None = None
+                mpc: MergeMPC | None = None, solver: bl.BilevelSolver | None = None,
+                options: bl.RealTimeOptions | None = None
                 ) -> tuple[list[StepRecord], np.ndarray]:
     """Run the MPC in closed loop; returns the records and the final state.
 
     mode "realtime": the previous plan shifted one stage (`BilevelSolver.shift`) is the warm
-    start of a real-time call (`BilevelSolver.solve_realtime`); the first call is IPOPT's.
-    mode "ipopt": every call is the IPOPT reference `solve` from the shifted plan.
+    start of a real-time call (`BilevelSolver.solve_realtime` with `options`; IPOPT if it does
+    not converge); the first call is IPOPT's. mode "ipopt": every call is the IPOPT reference
+    `solve` from the shifted plan.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; available: {list(MODES)}")
@@ -212,18 +216,20 @@ def closed_loop(cfg: MergeConfig | None = None, steps: int = 50, mode: str = "re
     for _ in range(steps):
         t0 = time.perf_counter()
         if result is None:
-            result = solver.solve(state, rollout_guess(mpc, state))
+            result, by = solver.solve(state, rollout_guess(mpc, state)), "ipopt"
         else:
             warm = solver.shift(result, fill=fill)
-            result = plan_call(solver, mode, state, warm)
+            result, by = plan_call(solver, mode, state, warm, options)
         call_ms = 1e3 * (time.perf_counter() - t0)
         a_ego = float(result.value(mpc.accel[0]))
         u = float(result.value(mpc.lateral_rate[0]))
         a_human = human_response(cfg, state, a_ego)
         records.append(StepRecord(
             [float(v) for v in state], a_ego, u, a_human,
-            [float(result.value(h.y)) for h in mpc.humans], call_ms,
-            int(result.mpcc_result.iterations), bool(result.success), result.status))
+            [float(result.value(h.y)) for h in mpc.humans],
+            [float(result.value(a)) for a in mpc.accel],
+            [[float(v) for v in result.value(x)] for x in mpc.states], call_ms,
+            int(result.mpcc_result.iterations), bool(result.success), by))
         state = step(cfg, state, a_ego, u, a_human)
     return records, state
 
@@ -233,10 +239,15 @@ def make_solver(mpc: MergeMPC) -> bl.BilevelSolver:
     return bl.BilevelSolver(mpc.problem, "scholtes", certify=False)
 
 
-def plan_call(solver: bl.BilevelSolver, mode: str, state: np.ndarray,
-              warm: bl.BilevelResult) -> bl.BilevelResult:
-    """One MPC call from a shifted warm start."""
-    return solver.solve(state, warm.w)
+def plan_call(solver: bl.BilevelSolver, mode: str, state: np.ndarray, warm: bl.BilevelResult,
+              options: bl.RealTimeOptions | None = None) -> tuple[bl.BilevelResult, str]:
+    """One MPC call from a shifted warm start; returns the answer and who gave it. In
+    "realtime" mode a call that does not converge falls back to IPOPT from the same start."""
+    if mode == "realtime":
+        res = solver.solve_realtime(state, warm=warm, options=options)
+        if res.success:
+            return res, "realtime"
+    return solver.solve(state, warm.w), "ipopt"
 
 
 def summary(cfg: MergeConfig, records: list[StepRecord], final: np.ndarray, mode: str,
@@ -256,6 +267,7 @@ def summary(cfg: MergeConfig, records: list[StepRecord], final: np.ndarray, mode
         "p95_ms": round(float(np.percentile(ms, 95)), 3),
         "median_iterations": float(np.median([r.iterations for r in records[1:]] or [0])),
         "converged_fraction": float(np.mean([r.converged for r in records])),
+        "answered_by": {k: sum(r.answered_by == k for r in records) for k in MODES},
         "merged_at_step": int(merged[0]) if merged.size else None,
         "final_gap_m": round(float(gaps[-1]), 4),
         "final_lateral": round(float(lat[-1]), 4),

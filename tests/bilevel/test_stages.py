@@ -413,3 +413,19 @@ def test_shifting_needs_stages_of_equal_size():
     with pytest.raises(bl.DeclarationError, match="stage 1 has 0 rows, stage 0 has 1"):
         solver.shift(res)
     del v
+
+
+def test_a_realtime_answer_shifts_with_its_branch():
+    prob, xs, _, _, _ = _staged_problem()
+    solver = bl.BilevelSolver(prob, certify=False)
+    rt = solver.solve_realtime(None, solver.solve().w)
+    assert rt.success
+    sh = solver.shift(rt)
+    # two pairs per stage (each follower's "cap" and "floor"), stage by stage
+    branch = rt.mpcc_result.g_fixed.reshape(T, 2)
+    np.testing.assert_array_equal(sh.mpcc_result.g_fixed.reshape(T, 2),
+                                  np.vstack([branch[1:], branch[-1:]]))
+    assert sh.mpcc_result.x.size == rt.mpcc_result.x.size
+    x1 = rt.value(xs[0])  # the state u_0 leads to: the next call's parameter
+    nxt = solver.solve_realtime(x1, warm=sh)
+    assert nxt.success
