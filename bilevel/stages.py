@@ -73,6 +73,7 @@ class StageMap:
     def __post_init__(self) -> None:
         for kind in KINDS:
             object.__setattr__(self, kind, _stage_array(getattr(self, kind), f"stages.{kind}"))
+        object.__setattr__(self, "_positions", {})  # per kind, for repeated shifts
 
     @classmethod
     def unstaged(cls, n_variables: int, n_rows: int, n_pairs: int) -> StageMap:
@@ -125,6 +126,8 @@ class StageMap:
     # --- shifting -----------------------------------------------------------------------------
     def _stage_positions(self, over: str) -> np.ndarray:
         """(T, n) positions of each stage's entries; raises unless all stages have n."""
+        if over in self._positions:
+            return self._positions[over]
         T = self.n_stages
         if T == 0:
             raise DeclarationError("stages: nothing is staged, so there is nothing to shift; "
@@ -137,7 +140,8 @@ class StageMap:
                 f"matches entries by position within their stage, so every stage 0..{T - 1} "
                 f"needs the same number of {over} (sizes per stage: {sizes.tolist()}; declare "
                 "what only one stage has, e.g. a terminal constraint, as global)")
-        return np.stack([self.indices(t, over) for t in range(T)])
+        self._positions[over] = np.stack([self.indices(t, over) for t in range(T)])
+        return self._positions[over]
 
     def check_shiftable(self, over: str = "variables") -> None:
         """Raise DeclarationError unless `shift(..., over)` can work (see `shift`)."""

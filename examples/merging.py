@@ -185,7 +185,9 @@ class StepRecord:
     predicted_a_human: list[float]  # the plan's human response at stage t = 0..T-1
     predicted_a_ego: list[float]  # the plan's ego accelerations
     predicted_states: list[list[float]]  # the plan's states x_1..x_T
-    call_ms: float
+    call_ms: float  # the whole call: shift, solve (and fallback), reading the inputs
+    shift_ms: float
+    split_ms: dict[str, float]  # a real-time answer's function evaluations / QP / rest
     iterations: int
     converged: bool
     answered_by: str
@@ -215,20 +217,26 @@ def closed_loop(cfg: MergeConfig | None = None, steps: int = 50, mode: str = "re
     result = None
     for _ in range(steps):
         t0 = time.perf_counter()
+        shift_ms = 0.0
         if result is None:
             result, by = solver.solve(state, rollout_guess(mpc, state)), "ipopt"
         else:
             warm = solver.shift(result, fill=fill)
+            shift_ms = 1e3 * (time.perf_counter() - t0)
             result, by = plan_call(solver, mode, state, warm, options)
-        call_ms = 1e3 * (time.perf_counter() - t0)
         a_ego = float(result.value(mpc.accel[0]))
         u = float(result.value(mpc.lateral_rate[0]))
+        call_ms = 1e3 * (time.perf_counter() - t0)  # the diagnostics below are not timed
         a_human = human_response(cfg, state, a_ego)
+        stats = result.mpcc_result.stats  # filled by real-time answers only
+        split = {k: 1e3 * float(stats[f"{k}_s"]) for k in ("eval", "qp", "overhead")
+                 if f"{k}_s" in stats}
         records.append(StepRecord(
             [float(v) for v in state], a_ego, u, a_human,
             [float(result.value(h.y)) for h in mpc.humans],
             [float(result.value(a)) for a in mpc.accel],
-            [[float(v) for v in result.value(x)] for x in mpc.states], call_ms,
+            [[float(v) for v in result.value(x)] for x in mpc.states],
+            call_ms, shift_ms, split,
             int(result.mpcc_result.iterations), bool(result.success), by))
         state = step(cfg, state, a_ego, u, a_human)
     return records, state
@@ -255,6 +263,10 @@ def summary(cfg: MergeConfig, records: list[StepRecord], final: np.ndarray, mode
     """The JSON summary: per-call times (the first, IPOPT, call apart), iterations, converged
     fraction and how the merge went."""
     ms = np.array([r.call_ms for r in records[1:]] or [records[0].call_ms])
+    split: dict[str, list[float]] = {}
+    for r in records[1:]:
+        for k, v in r.split_ms.items():
+            split.setdefault(k, []).append(v)
     lat = np.array([r.state[2] for r in records] + [final[2]])
     gaps = np.array([r.state[0] - r.state[3] for r in records] + [final[0] - final[3]])
     merged = np.flatnonzero(lat >= 0.999)
@@ -268,6 +280,8 @@ def summary(cfg: MergeConfig, records: list[StepRecord], final: np.ndarray, mode
         "median_iterations": float(np.median([r.iterations for r in records[1:]] or [0])),
         "converged_fraction": float(np.mean([r.converged for r in records])),
         "answered_by": {k: sum(r.answered_by == k for r in records) for k in MODES},
+        "median_shift_ms": round(float(np.median([r.shift_ms for r in records[1:]] or [0])), 4),
+        "median_split_ms": {k: round(float(np.median(v)), 4) for k, v in split.items()},
         "merged_at_step": int(merged[0]) if merged.size else None,
         "final_gap_m": round(float(gaps[-1]), 4),
         "final_lateral": round(float(lat[-1]), 4),
