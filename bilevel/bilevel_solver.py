@@ -112,17 +112,11 @@ class BilevelSolver:
         **kwargs: Any,
     ) -> BilevelResult:
         """Solve at `parameter_values` (default: declared values) from `w0` or a warm result."""
-        prob = self.problem
-        p = self._parameter_vector(parameter_values)
-        if isinstance(w0, dict):
-            w0 = prob.initial_guess(w0)
-        if w0 is not None:
-            w0 = finite_vector(w0, self.mpcc.n_w, f"{prob.name}: w0")
+        p, w0 = self._inputs(parameter_values, w0)
         res = self.mpcc_solver.solve(
             p, w0, warm=None if warm is None else warm.mpcc_result, **kwargs
         )
-        cert = self.certificate(res.w, p, res) if self.certify else None
-        return BilevelResult(prob, res, p, cert)
+        return self._result(res, p)
 
     def solve_realtime(
         self,
@@ -136,23 +130,28 @@ class BilevelSolver:
         """A real-time call (MPC mode, `MPCCSolver.solve_realtime`): a few Gauss-Newton SQP
         iterations on one branch, from `w0` or `warm` (typically `shift` of the previous
         answer: its plan and its branch), at `parameter_values`."""
+        p, w0 = self._inputs(parameter_values, w0)
+        res = self.mpcc_solver.solve_realtime(
+            p, w0, warm=None if warm is None else warm.mpcc_result, options=options,
+            deadline=deadline)
+        return self._result(res, p)
+
+    def _inputs(self, parameter_values: object, w0: np.ndarray | dict | None
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Checked parameter values (default: the declared ones) and start (a dict of
+        `initial_guess` entries allowed)."""
         prob = self.problem
-        p = self._parameter_vector(parameter_values)
+        p = prob.p0 if parameter_values is None else finite_vector(
+            parameter_values, int(prob.p.numel()), f"{prob.name}: parameter_values")
         if isinstance(w0, dict):
             w0 = prob.initial_guess(w0)
         if w0 is not None:
             w0 = finite_vector(w0, self.mpcc.n_w, f"{prob.name}: w0")
-        res = self.mpcc_solver.solve_realtime(
-            p, w0, warm=None if warm is None else warm.mpcc_result, options=options,
-            deadline=deadline)
-        cert = self.certificate(res.w, p, res) if self.certify else None
-        return BilevelResult(prob, res, p, cert)
+        return np.asarray(p, dtype=float).ravel(), w0
 
-    def _parameter_vector(self, parameter_values: object) -> np.ndarray:
-        prob = self.problem
-        p = prob.p0 if parameter_values is None else finite_vector(
-            parameter_values, int(prob.p.numel()), f"{prob.name}: parameter_values")
-        return np.asarray(p, dtype=float).ravel()
+    def _result(self, res: MPCCResult, p: np.ndarray) -> BilevelResult:
+        cert = self.certificate(res.w, p, res) if self.certify else None
+        return BilevelResult(self.problem, res, p, cert)
 
     def shift(self, result: BilevelResult,
               fill: Callable[[np.ndarray], np.ndarray | None] | None = None) -> BilevelResult:

@@ -429,3 +429,22 @@ def test_a_realtime_answer_shifts_with_its_branch():
     x1 = rt.value(xs[0])  # the state u_0 leads to: the next call's parameter
     nxt = solver.solve_realtime(x1, warm=sh)
     assert nxt.success
+
+
+def test_a_kernel_declared_in_a_stage_takes_it_for_its_outputs_and_rows():
+    a = ca.SX.sym("a", 2)
+    K = ca.Function("k", [a], [ca.vertcat(ca.sumsqr(a), a[0] * a[1])])
+    prob = bl.BilevelProblem(name="kern")
+    outs = []
+    for t in range(2):
+        with prob.stage(t):
+            v = prob.variable(f"v{t}", 2)
+            outs.append(prob.kernel(K, [v], name=f"rows_{t}")[0])
+    m = prob.to_mpcc()
+    for t, (z, kb) in enumerate(zip(outs, m.kernels, strict=True)):
+        assert np.all(m.stages.variables[prob.index_of(z)] == t)
+        assert np.all(m.stages.rows[kb.rows] == t)
+    with pytest.raises(bl.DeclarationError, match=r"kernel 'late' declared with stage=3 inside "
+                                                  r"stage\(1\)"):
+        with prob.stage(1):
+            prob.kernel(K, [v], name="late", stage=3)
