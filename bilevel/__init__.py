@@ -5,9 +5,13 @@ upper level (`BilevelProblem.add_lower_level`), and `solve` the KKT-reformulated
 strategy (direct, scholtes, penalty, fischer_burmeister) on a CasADi NLP backend. Results carry
 certificates that re-solve each lower level independently.
 
+MPC problems declare stages (`BilevelProblem.stage`, a `StageMap` in `MPCC.stages`) so that a
+previous solution shifts one stage as the next warm start (`BilevelSolver.shift`).
+
 Modules: reformulations/ (reductions with apply / lift / invert and a `Chain`), backends
 (nlpsol / conic factories), homotopy (the relaxation walk), active_set (branch solves with
-re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
+re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), stages (stage
+maps and shifts), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
 Applications use only the names exported here.
 """
 
@@ -41,8 +45,8 @@ from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC, CanonicalMPCC, PairKind, PointAssessment
 from .mpcc_solver import MPCCResult, MPCCSolver, solve_mpcc
 from .problem import BilevelProblem, LowerLevelHandle
-from .realtime import REALTIME_QP_SOLVERS, RealTimeOptions, RealTimeResult, RealTimeSolver
 from .qualification import QualificationReport, check_licq, check_lower_level, check_slater
+from .realtime import REALTIME_QP_SOLVERS, RealTimeOptions, RealTimeResult, RealTimeSolver
 from .reformulations import (
     STRATEGIES,
     Canonicalize,
@@ -54,6 +58,7 @@ from .reformulations import (
     Solution,
     make_strategy,
 )
+from .stages import StageMap
 from .symbols import casadi_name
 from .verify import Certificate, certify_lower_level
 
@@ -105,6 +110,7 @@ __all__ = [
     "RelaxedNLP",
     "SideSlacks",
     "Solution",
+    "StageMap",
     "UnknownStrategyError",
     "build_nlp_solver",
     "build_qp_solver",

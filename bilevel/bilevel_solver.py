@@ -8,6 +8,7 @@ carries a certificate that re-solves each lower level independently (`bilevel.ve
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from .mpcc_solver import MPCCResult, MPCCSolver
 from .problem import BilevelProblem, LowerLevelHandle
+from .realtime import RealTimeOptions
 from .stationarity import StationarityChecker
 from .symbols import finite_vector
 from .verify import Certificate, certify_lower_level
@@ -110,20 +112,61 @@ class BilevelSolver:
         **kwargs: Any,
     ) -> BilevelResult:
         """Solve at `parameter_values` (default: declared values) from `w0` or a warm result."""
+        p, w0 = self._inputs(parameter_values, w0)
+        res = self.mpcc_solver.solve(
+            p, w0, warm=None if warm is None else warm.mpcc_result, **kwargs
+        )
+        return self._result(res, p)
+
+    def solve_realtime(
+        self,
+        parameter_values: object = None,
+        w0: np.ndarray | dict | None = None,
+        *,
+        warm: BilevelResult | None = None,
+        options: RealTimeOptions | None = None,
+        deadline: float | None = None,
+    ) -> BilevelResult:
+        """A real-time call (MPC mode, `MPCCSolver.solve_realtime`): a few Gauss-Newton SQP
+        iterations on one branch, from `w0` or `warm` (typically `shift` of the previous
+        answer: its plan and its branch), at `parameter_values`."""
+        p, w0 = self._inputs(parameter_values, w0)
+        res = self.mpcc_solver.solve_realtime(
+            p, w0, warm=None if warm is None else warm.mpcc_result, options=options,
+            deadline=deadline)
+        return self._result(res, p)
+
+    def _inputs(self, parameter_values: object, w0: np.ndarray | dict | None
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Checked parameter values (default: the declared ones) and start (a dict of
+        `initial_guess` entries allowed)."""
         prob = self.problem
-        n_p = int(prob.p.numel())
         p = prob.p0 if parameter_values is None else finite_vector(
-            parameter_values, n_p, f"{prob.name}: parameter_values")
-        p = np.asarray(p, dtype=float).ravel()
+            parameter_values, int(prob.p.numel()), f"{prob.name}: parameter_values")
         if isinstance(w0, dict):
             w0 = prob.initial_guess(w0)
         if w0 is not None:
             w0 = finite_vector(w0, self.mpcc.n_w, f"{prob.name}: w0")
-        res = self.mpcc_solver.solve(
-            p, w0, warm=None if warm is None else warm.mpcc_result, **kwargs
-        )
+        return np.asarray(p, dtype=float).ravel(), w0
+
+    def _result(self, res: MPCCResult, p: np.ndarray) -> BilevelResult:
         cert = self.certificate(res.w, p, res) if self.certify else None
-        return BilevelResult(prob, res, p, cert)
+        return BilevelResult(self.problem, res, p, cert)
+
+    def shift(self, result: BilevelResult,
+              fill: Callable[[np.ndarray], np.ndarray | None] | None = None) -> BilevelResult:
+        """`result` moved one stage forward as the next control step's warm start, with the
+        stages declared by `BilevelProblem.stage` (see `MPCCSolver.shift`): each declared symbol
+        of stage t takes the value of its counterpart (same position) of stage t+1, the last
+        stage keeps its values, global ones are unchanged; multipliers and the branch move the
+        same way. `fill(w)` may overwrite the last stage of the decision vector w (write it by
+        expression, ``w[problem.index_of(x_last)] = ...``; in place or returning a new w).
+
+        Read the warm start by expression (`value`); pass it as ``warm=`` (or its ``w`` as
+        ``w0``) to the next solve. It carries no certificate.
+        """
+        res = self.mpcc_solver.shift(result.mpcc_result, fill)
+        return BilevelResult(self.problem, res, result.parameter_values, None)
 
     def certificate(self, w: np.ndarray, p: np.ndarray, res: MPCCResult) -> Certificate:
         cert = Certificate(res.complementarity_residual, res.constraint_violation)
