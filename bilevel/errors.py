@@ -29,3 +29,13 @@ class MPCCFormatError(BilevelError):
 
 class QualificationWarning(UserWarning):
     """A constraint qualification (Slater, LICQ, strong convexity) failed or could not be shown."""
+
+
+class ProblemClassError(BilevelError):
+    """A problem outside the class a strategy handles (the global strategies: linear
+    constraints and complementarity sides, a convex quadratic objective)."""
+
+
+class BigMError(BilevelError):
+    """No finite big-M bound could be derived for a complementarity pair (declare a bound on
+    its sides, or use the SOS1 formulation)."""

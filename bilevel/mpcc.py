@@ -69,7 +69,9 @@ class MPCC:
     Shapes: w (n_w), p (n_p), g (n_g), G and H (n_comp). Bounds are float vectors (+-inf allowed,
     +-1e20 is read as infinity); `w0` is the default initial point, `p0` default parameters.
     `kernels`: `KernelRows` blocks of g (as `BilevelProblem.kernel` writes them); their rows are
-    checked at construction.
+    checked at construction. `row_names` / `pair_names` label the rows of g and the pairs in
+    messages (default "g[i]" / "pair[i]"; `BilevelProblem.to_mpcc` names them after the
+    declarations).
     """
 
     w: ca.SX
@@ -91,6 +93,8 @@ class MPCC:
     name: str = "mpcc"
     meta: dict = field(default_factory=dict)
     kernels: tuple[KernelRows, ...] = ()
+    row_names: tuple[str, ...] = ()
+    pair_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.w = as_symbol_vector(self.w, f"{self.name}: w")
@@ -140,6 +144,8 @@ class MPCC:
             i = int(np.flatnonzero(self.ubG != INF)[0])
             raise DeclarationError(f"{self.name}: ubG must be +inf, got ubG[{i}] = {self.ubG[i]}")
         self.kinds = classify_pairs(self.lbG, self.lbH, self.ubH)
+        self.row_names = _labels(self.row_names, n_g, "g", f"{self.name}: row_names")
+        self.pair_names = _labels(self.pair_names, n_c, "pair", f"{self.name}: pair_names")
         self.kernels = tuple(self.kernels or ())
         check_kernel_rows(self.kernels, self.w, self.p, self.g, self.name)
 
@@ -275,6 +281,16 @@ def pair_residuals(
     return np.nan_to_num(res, nan=np.inf)
 
 
+def _labels(names: object, n: int, prefix: str, what: str) -> tuple[str, ...]:
+    """n labels: the given ones (checked for count) or prefix[i]."""
+    if not names:
+        return tuple(f"{prefix}[{i}]" for i in range(n))
+    out = tuple(str(s) for s in names)  # type: ignore[union-attr]
+    if len(out) != n:
+        raise DeclarationError(f"{what} must have {n} entries, got {len(out)}")
+    return out
+
+
 _KIND_CODE = {PairKind.STANDARD: 0, PairKind.UPPER_ONLY: 1, PairKind.H_FREE: 2, PairKind.BOX: 3}
 
 
@@ -317,6 +333,8 @@ class CanonicalMPCC:
     parent: CanonicalMPCC | None = None
     side_values: ca.Function | None = None  # (parent z, p) -> the sides that became slacks
     kernels: tuple = ()  # the source's kernels (positions unchanged: rows and z are appended)
+    row_names: tuple[str, ...] = ()  # one per row of g (the source's first), for messages
+    pair_names: tuple[str, ...] = ()  # one per pair, after the source pair it comes from
 
     @property
     def n_comp(self) -> int:

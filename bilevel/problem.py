@@ -339,6 +339,10 @@ class BilevelProblem:
         lbg = list(self._lbc)
         ubg = list(self._ubc)
         G_parts, H_parts = [], []
+        row_names = [n if c.numel() == 1 else f"{n}[{j}]"
+                     for c, n in zip(self._cons, self._con_names, strict=True)
+                     for j in range(int(c.numel()))]
+        pair_names = []
         lbw = [np.concatenate(self._lbx) if self._lbx else np.zeros(0)]
         ubw = [np.concatenate(self._ubx) if self._ubx else np.zeros(0)]
         for h in self.lower_levels:
@@ -349,6 +353,9 @@ class BilevelProblem:
             ubg += [np.zeros(ll.n_y), np.zeros(ll.n_h)]
             G_parts.append(-g)  # primal feasibility, hard: -g >= 0
             H_parts.append(h.lam)  # dual feasibility: lam >= 0
+            row_names += [f"{h.name}: stationarity in {h.y[j].name()}" for j in range(ll.n_y)]
+            row_names += [f"{h.name}: {e}" for e in ll.equality_names]
+            pair_names += [f"{h.name}: {e}" for e in ll.inequality_names]
             lbw += [np.full(ll.n_y, -np.inf), np.full(ll.n_g, -np.inf), np.full(ll.n_h, -np.inf)]
             ubw += [np.full(ll.n_y, np.inf), np.full(ll.n_g, np.inf), np.full(ll.n_h, np.inf)]
         del n_x
@@ -370,6 +377,8 @@ class BilevelProblem:
             p0=self.p0,
             name=self.name,
             kernels=tuple(self._kernels),
+            row_names=tuple(row_names),
+            pair_names=tuple(pair_names),
         )
 
     def __repr__(self) -> str:

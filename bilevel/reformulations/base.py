@@ -71,7 +71,38 @@ def _from_text(name: str, text: str, annotation: object) -> object:
 
 
 @dataclass
-class HomotopyOptions:
+class StrategyOptions:
+    """Base of every strategy's options: fields typed (float, int, bool, str) and checked at
+    construction; `from_strings` reads them from text (the command line)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            setattr(self, f.name, _typed(f.name, getattr(self, f.name), f.type))
+
+    @classmethod
+    def from_strings(cls, items: dict[str, str]) -> StrategyOptions:
+        """Options from text values (the command line), each converted to its field's type."""
+        types = {f.name: f.type for f in fields(cls)}
+        unknown = sorted(set(items) - set(types))
+        if unknown:
+            raise DeclarationError(f"unknown option(s) {unknown}; known: {sorted(types)}")
+        return cls(**{k: _from_text(k, v, types[k]) for k, v in items.items()})
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+
+def check_ranges(options: StrategyOptions, checks: dict[str, tuple[bool, str]]) -> None:
+    """Raise DeclarationError for the first field whose check fails or that is not finite."""
+    for name, (ok, rule) in checks.items():
+        value = getattr(options, name)
+        if not ok or not np.isfinite(float(value)):
+            raise DeclarationError(f"invalid option {name} = {value!r} (must be finite, {rule})")
+
+
+@dataclass
+class HomotopyOptions(StrategyOptions):
     """NOSNOC-like homotopy options, validated at construction.
 
     sigma_0: first relaxation (or 1/penalty) value; sigma_N: last; kappa: factor per step
@@ -91,8 +122,7 @@ class HomotopyOptions:
     schedule_values: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            setattr(self, f.name, _typed(f.name, getattr(self, f.name), f.type))
+        super().__post_init__()
         if self.schedule_values is not None:
             raw = self.schedule_values
             try:
@@ -105,28 +135,13 @@ class HomotopyOptions:
                     f"invalid option schedule_values = {raw!r} (a non-empty list of finite "
                     "numbers >= 0, tried in order)")
             self.schedule_values = vals
-        checks = {
+        check_ranges(self, {
             "sigma_0": (self.sigma_0 > 0, "> 0"),
             "sigma_N": (0 <= self.sigma_N <= self.sigma_0, "in [0, sigma_0]"),
             "kappa": (0 < self.kappa < 1, "in (0, 1)"),
             "max_homotopy_iter": (self.max_homotopy_iter >= 1, ">= 1"),
             "comp_tol": (self.comp_tol > 0, "> 0"),
-        }
-        for name, (ok, rule) in checks.items():
-            value = getattr(self, name)
-            if not ok or not np.isfinite(float(value)):
-                raise DeclarationError(
-                    f"invalid option {name} = {value!r} (must be finite, {rule})"
-                )
-
-    @classmethod
-    def from_strings(cls, items: dict[str, str]) -> HomotopyOptions:
-        """Options from text values (the command line), each converted to its field's type."""
-        types = {f.name: f.type for f in fields(cls)}
-        unknown = sorted(set(items) - set(types))
-        if unknown:
-            raise DeclarationError(f"unknown option(s) {unknown}; known: {sorted(types)}")
-        return cls(**{k: _from_text(k, v, types[k]) for k, v in items.items()})
+        })
 
     def schedule(self) -> list[float]:
         if self.schedule_values is not None:
@@ -141,10 +156,6 @@ class HomotopyOptions:
                 break
             s *= self.kappa
         return out
-
-    @classmethod
-    def field_names(cls) -> list[str]:
-        return [f.name for f in fields(cls)]
 
 
 @dataclass

@@ -31,6 +31,7 @@ class Canonicalize(PrefixReduction):
 def canonicalize(m: MPCC) -> CanonicalMPCC:
     """The canonical form of `m` (see `Canonicalize`)."""
     G_list, H_list, g_extra, lbg_extra, ubg_extra = [], [], [], [], []
+    pair_names, row_names = [], list(m.row_names)
     lbw, ubw = m.lbw.copy(), m.ubw.copy()
     box_lift = [
         i
@@ -45,6 +46,8 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
     lift_index = {i: k for k, i in enumerate(box_lift)}
     for i, kind in enumerate(m.kinds):
         Gi, Hi, l, u = m.G[i], m.H[i], m.lbH[i], m.ubH[i]
+        name = m.pair_names[i]
+        n_rows, n_pairs = len(g_extra), len(G_list)
         if kind is PairKind.STANDARD:
             G_list.append(Gi)
             H_list.append(Hi - l)
@@ -82,6 +85,10 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
                 g_extra.append(Gi)
                 lbg_extra.append(0.0)
                 ubg_extra.append(0.0)
+        new_pairs = len(G_list) - n_pairs
+        pair_names += [name] if new_pairs == 1 else [f"{name} (lower)", f"{name} (upper)"][
+            :new_pairs]
+        row_names += [f"{name} (canonical form)"] * (len(g_extra) - n_rows)
     z = ca.vertcat(m.w, a, b)
     n_l = 2 * len(box_lift)
     lbz = np.concatenate([lbw, np.zeros(n_l)])
@@ -101,6 +108,8 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
         H=ca.vertcat(*H_list) if H_list else ca.SX(0, 1),
         n_lifted=n_l,
         kernels=tuple(m.kernels),
+        row_names=tuple(row_names),
+        pair_names=tuple(pair_names),
     )
 
 

@@ -55,7 +55,20 @@ def add_side_slacks(cm: CanonicalMPCC) -> CanonicalMPCC:
         parent=cm,
         side_values=ca.Function("side_values", [cm.z, cm.p], [sides[lift]]),
         kernels=tuple(cm.kernels),
+        row_names=_slack_row_names(cm, lift),
+        pair_names=cm.pair_names,
     )
+
+
+def _slack_row_names(cm: CanonicalMPCC, lift: list[int]) -> tuple[str, ...]:
+    """The source's row names, then one per slack row ("slack of <pair> G" or "... H")."""
+    if not cm.row_names and not cm.pair_names:
+        return ()
+    nc = cm.n_comp
+    pairs = cm.pair_names or tuple(f"pair[{i}]" for i in range(nc))
+    side = ["G" if i < nc else "H" for i in lift]
+    return tuple(cm.row_names) + tuple(f"slack of {pairs[i % nc]} {s}"
+                                       for i, s in zip(lift, side, strict=True))
 
 
 class SideSlacks(PrefixReduction):
