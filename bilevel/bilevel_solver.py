@@ -14,8 +14,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .errors import OptionError
+from .mixed_integer_solver import MixedIntegerSolver
 from .mpcc_solver import MPCCResult, MPCCSolver
 from .problem import BilevelProblem, LowerLevelHandle
+from .reformulations import GLOBAL_STRATEGIES
 from .stationarity import StationarityChecker
 from .symbols import finite_vector
 from .verify import Certificate, certify_lower_level
@@ -71,7 +74,9 @@ class BilevelSolver:
 
     Args mirror `MPCCSolver` (further keyword options, e.g. ``side_slacks=True`` or
     ``active_set=...``, go to its constructor); `certify=True` re-solves every lower level
-    after each solve.
+    after each solve. A global strategy ("global", "big_m", "sos1") builds a
+    `MixedIntegerSolver` instead (`nlp` is then unused; it takes `feas_tol` / `residual_tol`),
+    and its results' certificates carry `optimality`.
     """
 
     def __init__(
@@ -87,8 +92,19 @@ class BilevelSolver:
         t0 = time.perf_counter()
         self.problem = problem
         self.mpcc = problem.to_mpcc()
-        self.mpcc_solver = MPCCSolver(self.mpcc, strategy, nlp, strategy_options, nlp_options,
-                                      **solver_options)
+        self.mpcc_solver: MPCCSolver | MixedIntegerSolver
+        if strategy in GLOBAL_STRATEGIES:
+            unknown = sorted(set(solver_options) - {"feas_tol", "residual_tol"})
+            if nlp_options or unknown:
+                raise OptionError(
+                    f"{problem.name}: option(s) {unknown or ['nlp_options']} do not apply to the "
+                    f"mixed-integer strategy {strategy!r} (it takes strategy_options, feas_tol, "
+                    "residual_tol)")
+            self.mpcc_solver = MixedIntegerSolver(self.mpcc, strategy, strategy_options,
+                                                  **solver_options)
+        else:
+            self.mpcc_solver = MPCCSolver(self.mpcc, strategy, nlp, strategy_options,
+                                          nlp_options, **solver_options)
         self.certify = certify
         self._stationarity: StationarityChecker | None = None
         handles = problem.lower_levels
@@ -126,7 +142,8 @@ class BilevelSolver:
         return BilevelResult(prob, res, p, cert)
 
     def certificate(self, w: np.ndarray, p: np.ndarray, res: MPCCResult) -> Certificate:
-        cert = Certificate(res.complementarity_residual, res.constraint_violation)
+        cert = Certificate(res.complementarity_residual, res.constraint_violation,
+                           optimality=res.optimality)
         if res.z is not None:
             if self._stationarity is None:
                 self._stationarity = StationarityChecker(self.mpcc_solver.canonical)

@@ -28,11 +28,12 @@ from .backends import (
 from .errors import DeclarationError, UnknownStrategyError
 from .homotopy import HomotopyStep, walk
 from .mpcc import MPCC, CanonicalMPCC
-from .reformulations import HomotopyOptions, make_strategy
+from .reformulations import GLOBAL_STRATEGIES, LOCAL_STRATEGIES, HomotopyOptions, make_strategy
 from .reformulations.base import Chain, RelaxedNLP, Solution
 from .reformulations.canonical import Canonicalize
 from .reformulations.side_slacks import SideSlacks, add_side_slacks
 from .symbols import casadi_name, finite_vector
+from .verify import OptimalityCertificate
 
 STOP_RULES = ("converged", "acceptable")
 ACTIVE_SET_NLPS = ("exact", "relaxed")
@@ -60,8 +61,12 @@ class MPCCResult:
     z: np.ndarray | None = None  # canonical variables (w plus lifted box-pair variables)
     nlp_status: str = ""  # the NLP solver's return status of the last solve used
     solution: Solution | None = None  # (w, multipliers of w's bounds and g's rows) mapped back
+    optimality: OptimalityCertificate | None = None  # set by the global (mixed-integer) strategies
 
     def to_dict(self) -> dict[str, Any]:
+        extra = {} if self.optimality is None else {
+            "proven": bool(self.optimality.proven), "gap": float(self.optimality.gap),
+            "bound": float(self.optimality.bound), "mip_solver": self.optimality.solver}
         return {
             "strategy": self.strategy,
             "status": self.status,
@@ -71,6 +76,7 @@ class MPCCResult:
             "iterations": int(self.iterations),
             "wall_time_s": float(self.wall_time_s),
             "w": [float(v) for v in self.w],
+            **extra,
         }
 
 
@@ -134,6 +140,11 @@ class MPCCSolver:
         if active_set_nlp not in ACTIVE_SET_NLPS:
             raise UnknownStrategyError(
                 f"unknown active_set_nlp {active_set_nlp!r}; available: {list(ACTIVE_SET_NLPS)}")
+        if strategy in GLOBAL_STRATEGIES:
+            raise UnknownStrategyError(
+                f"{mpcc.name}: {strategy!r} is a mixed-integer strategy: solve it with "
+                "MixedIntegerSolver, solve_mpcc or bl.solve (MPCCSolver runs the local ones: "
+                f"{list(LOCAL_STRATEGIES)})")
         self.mpcc = mpcc
         self.strategy = make_strategy(strategy, strategy_options)
         self.backend = nlp
@@ -333,6 +344,9 @@ class MPCCSolver:
     ) -> MPCCResult:
         """Walk the homotopy; with `multistart` > 0 also try that many seeded random starts.
 
+        `warm` reuses a previous result's NLP point and multipliers; a result without a point of
+        this NLP (a global strategy's incumbent, another strategy's answer) starts from its w.
+
         `portfolio` names further strategies (e.g. `("fischer_burmeister", "penalty")`) that are
         each run once from the same start after this solver's own runs; their solvers are built
         on first use and kept. The best result over everything tried wins (same order as below).
@@ -366,6 +380,10 @@ class MPCCSolver:
         if time_limit is not None:
             limit = t_start + float(time_limit)
             deadline = limit if deadline is None else min(deadline, limit)
+        if warm is not None and (warm.x is None or np.asarray(warm.x).size != n_x):
+            # a result without a point of this NLP (a global strategy's, another strategy's):
+            # start from its w
+            w0, warm = np.asarray(warm.w, dtype=float).ravel(), None
         best = self._solve_once(p, w0, warm, lam_x0, lam_g0, deadline)
         if multistart:
             rng = np.random.default_rng(seed)
@@ -513,7 +531,15 @@ def _better(a: MPCCResult, b: MPCCResult) -> bool:
 def solve_mpcc(
     mpcc: MPCC, strategy: str = "scholtes", nlp: str = "ipopt", **kwargs: Any
 ) -> MPCCResult:
-    """One-shot convenience: build an MPCCSolver and solve once (kwargs split by name)."""
+    """One-shot convenience: build an MPCCSolver (a `MixedIntegerSolver` for the global
+    strategies) and solve once (kwargs split by name)."""
+    if strategy in GLOBAL_STRATEGIES:
+        from .mixed_integer_solver import MixedIntegerSolver
+
+        keys = {"strategy_options", "feas_tol", "residual_tol"}
+        solver = MixedIntegerSolver(mpcc, strategy, **{k: v for k, v in kwargs.items()
+                                                       if k in keys})
+        return solver.solve(**{k: v for k, v in kwargs.items() if k not in keys})
     build_keys = {"strategy_options", "nlp_options", "feas_tol", "ipopt_profile",
                   "polish_rounds", "compile_kernels", "kernel_cache", "side_slacks",
                   "residual_tol", "stop_rule", "active_set", "active_set_nlp"}

@@ -71,13 +71,59 @@ class LowerLevelCertificate:
 
 
 @dataclass
+class OptimalityCertificate:
+    """The global certificate of a mixed-integer strategy's result.
+
+    solver: "highs" or "scip"; problem_class: "MILP", "MIQP" ("LP" / "QP" when no pair needs an
+    integer term); formulation: "big_m", "sos1", "big_m+sos1" or "none"; status: the MIP
+    solver's outcome ("optimal", "time_limit", "infeasible", ...); proven: optimality (or
+    infeasibility) proven, the gap within the requested mip_gap and no limit hit; objective:
+    the result's objective (after the polish); bound: the solver's dual bound; gap:
+    (objective - bound) / max(1, |objective|), >= 0 (inf without a bound); pairs: the bound
+    found per pair and the big-M used (`bilevel.bound_tightening.PairBound`); start: whether
+    a warm incumbent was given and taken ("accepted", "rejected", "none").
+    """
+
+    solver: str
+    problem_class: str
+    formulation: str
+    status: str
+    proven: bool
+    objective: float
+    bound: float
+    gap: float
+    pairs: list = field(default_factory=list)
+    nodes: int = 0
+    mip_time_s: float = 0.0
+    tightening_time_s: float = 0.0
+    tightening_lps: int = 0
+    start: str = "none"
+    start_objective: float = float("nan")
+    polished: bool = False
+
+    def __str__(self) -> str:
+        state = "proven" if self.proven else "NOT proven"
+        head = (f"global: {self.status}, {state} ({self.solver}, {self.formulation}, "
+                f"{self.problem_class}): objective {self.objective:.10g}, bound "
+                f"{self.bound:.10g}, gap {self.gap:.2e}, {self.nodes} nodes")
+        forms = {}
+        for pb in self.pairs:
+            forms[pb.form] = forms.get(pb.form, 0) + 1
+        counts = ", ".join(f"{v} {k}" for k, v in sorted(forms.items()))
+        return head + (f"; pairs: {counts}" if counts else "") + (
+            f"; warm incumbent {self.start}" if self.start != "none" else "")
+
+
+@dataclass
 class Certificate:
-    """Certificate of a bilevel (or plain MPCC) result."""
+    """Certificate of a bilevel (or plain MPCC) result; `optimality` is set by the global
+    strategies (`OptimalityCertificate`)."""
 
     complementarity_residual: float
     constraint_violation: float
     lower_levels: list[LowerLevelCertificate] = field(default_factory=list)
     stationarity: str | None = None  # "S", "M", "C", "weak", "none", "undecided" (see stationarity)
+    optimality: OptimalityCertificate | None = None
 
     @property
     def max_value_gap(self) -> float:
@@ -101,6 +147,8 @@ class Certificate:
             f"constraint violation {self.constraint_violation:.2e}"
             + (f", {self.stationarity}-stationary" if self.stationarity else "")
         ]
+        if self.optimality is not None:
+            lines.append(f"  {self.optimality}")
         for c in self.lower_levels:
             lines.append(
                 f"  {c.name}: gap {c.value_gap:.2e}, infeasibility {c.infeasibility:.2e}, "

@@ -1,5 +1,10 @@
 """Reductions of an MPCC (canonical form, side slacks) and the strategies, one module each,
-all behind the protocols in `base`."""
+all behind the protocols in `base`.
+
+`STRATEGIES` is the one registry of strategy names: the local ones (a relaxed NLP walked by a
+homotopy, `bilevel.mpcc_solver`) and the mixed-integer ones (a MIP with a global optimality
+certificate, `bilevel.mixed_integer_solver`); `LOCAL_STRATEGIES` and `GLOBAL_STRATEGIES` split
+it by the strategy class's `global_optimal` flag."""
 
 from __future__ import annotations
 
@@ -14,10 +19,12 @@ from .base import (
     RelaxedNLP,
     Solution,
     Strategy,
+    StrategyOptions,
 )
 from .canonical import Canonicalize
 from .direct import Direct, DirectOptions
 from .fischer_burmeister import FischerBurmeister
+from .mixed_integer import SOS1, BigM, MixedInteger, MixedIntegerOptions, MixedIntegerProgram
 from .penalty import Penalty, PenaltyOptions
 from .scholtes import Scholtes
 from .side_slacks import SideSlacks
@@ -27,10 +34,18 @@ STRATEGIES: dict[str, tuple[type, type]] = {
     "scholtes": (Scholtes, HomotopyOptions),
     "penalty": (Penalty, PenaltyOptions),
     "fischer_burmeister": (FischerBurmeister, HomotopyOptions),
+    "global": (MixedInteger, MixedIntegerOptions),
+    "big_m": (BigM, MixedIntegerOptions),
+    "sos1": (SOS1, MixedIntegerOptions),
 }
 
+#: Strategy names by kind, in registry order (from the classes' `global_optimal` flag).
+GLOBAL_STRATEGIES: tuple[str, ...] = tuple(
+    n for n, (cls, _) in STRATEGIES.items() if getattr(cls, "global_optimal", False))
+LOCAL_STRATEGIES: tuple[str, ...] = tuple(n for n in STRATEGIES if n not in GLOBAL_STRATEGIES)
 
-def options_class(name: str) -> type[HomotopyOptions]:
+
+def options_class(name: str) -> type[StrategyOptions]:
     """The options dataclass of a strategy."""
     if name not in STRATEGIES:
         raise UnknownStrategyError(
@@ -39,7 +54,7 @@ def options_class(name: str) -> type[HomotopyOptions]:
     return STRATEGIES[name][1]
 
 
-def options_from_strings(name: str, items: dict[str, str]) -> HomotopyOptions:
+def options_from_strings(name: str, items: dict[str, str]) -> StrategyOptions:
     """Strategy options from text values (the command line), typed and range-checked by the
     strategy's options dataclass."""
     opt_cls = options_class(name)
@@ -52,15 +67,16 @@ def options_from_strings(name: str, items: dict[str, str]) -> HomotopyOptions:
     return opt_cls.from_strings(items)
 
 
-def make_strategy(name: str, options: dict[str, Any] | HomotopyOptions | None = None) -> Strategy:
-    """Build a strategy by name; options as a dict (validated) or an options dataclass."""
+def make_strategy(name: str, options: dict[str, Any] | StrategyOptions | None = None) -> Any:
+    """Build a strategy by name; options as a dict (validated) or an options dataclass (a
+    `Strategy` for the local names, a `MixedInteger` reduction for the global ones)."""
     opt_cls = options_class(name)
     cls = STRATEGIES[name][0]
     if options is None:
         opts = opt_cls()
     elif isinstance(options, opt_cls):
         opts = options
-    elif isinstance(options, HomotopyOptions):
+    elif isinstance(options, StrategyOptions):
         # another strategy's options (e.g. plain HomotopyOptions for "penalty"): carry the
         # shared fields over, keep this strategy's defaults for its own
         known = set(opt_cls.field_names())
@@ -84,16 +100,22 @@ def make_strategy(name: str, options: dict[str, Any] | HomotopyOptions | None = 
 
 
 __all__ = [
+    "GLOBAL_STRATEGIES",
+    "LOCAL_STRATEGIES",
     "STRATEGIES",
     "Canonicalize",
     "Chain",
     "HomotopyOptions",
     "InverseData",
+    "MixedInteger",
+    "MixedIntegerOptions",
+    "MixedIntegerProgram",
     "Reduction",
     "RelaxedNLP",
     "SideSlacks",
     "Solution",
     "Strategy",
+    "StrategyOptions",
     "make_strategy",
     "options_class",
     "options_from_strings",
