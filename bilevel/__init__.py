@@ -2,12 +2,14 @@
 
 Declare a parametric convex lower level (`ConvexLowerLevel`), attach any number of instances to an
 upper level (`BilevelProblem.add_lower_level`), and `solve` the KKT-reformulated MPCC with a
-strategy (direct, scholtes, penalty, fischer_burmeister) on a CasADi NLP backend. Results carry
-certificates that re-solve each lower level independently.
+local strategy (direct, scholtes, penalty, fischer_burmeister) on a CasADi NLP backend, or, for
+LP/QP lower levels, with a global one (global, big_m, sos1: a MIP on HiGHS or SCIP). Results carry
+certificates that re-solve each lower level independently (and, global, the MIP's gap).
 
 Modules: reformulations/ (reductions with apply / lift / invert and a `Chain`), backends
 (nlpsol / conic factories), homotopy (the relaxation walk), active_set (branch solves with
-re-branching), mpcc_solver (orchestration), bilevel_solver (bilevel problems, certificates).
+re-branching), mpcc_solver (orchestration), bound_tightening / mip_backends / mixed_integer_solver
+(the global strategies), bilevel_solver (bilevel problems, certificates).
 Applications use only the names exported here.
 """
 
@@ -25,12 +27,15 @@ from .backends import (
     build_qp_solver,
 )
 from .bilevel_solver import BilevelResult, BilevelSolver, solve
+from .bound_tightening import PairBound, tighten_pair_bounds
 from .errors import (
+    BigMError,
     BilevelError,
     DeclarationError,
     MPCCFormatError,
     NonConvexError,
     OptionError,
+    ProblemClassError,
     QualificationWarning,
     UnknownStrategyError,
 )
@@ -38,23 +43,31 @@ from .homotopy import HomotopyRun, HomotopyStep
 from .kernels import KernelRows
 from .kkt import KKTSystem, derive_kkt
 from .lower_level import ConvexLowerLevel
+from .mip_backends import MIP_BACKENDS
+from .mixed_integer_solver import MixedIntegerSolver
 from .mpcc import MPCC, CanonicalMPCC, PairKind, PointAssessment
 from .mpcc_solver import MPCCResult, MPCCSolver, solve_mpcc
 from .problem import BilevelProblem, LowerLevelHandle
 from .qualification import QualificationReport, check_licq, check_lower_level, check_slater
 from .reformulations import (
+    GLOBAL_STRATEGIES,
+    LOCAL_STRATEGIES,
     STRATEGIES,
     Canonicalize,
     Chain,
     HomotopyOptions,
     InverseData,
+    MixedInteger,
+    MixedIntegerOptions,
+    MixedIntegerProgram,
     RelaxedNLP,
     SideSlacks,
     Solution,
+    StrategyOptions,
     make_strategy,
 )
 from .symbols import casadi_name
-from .verify import Certificate, certify_lower_level
+from .verify import Certificate, OptimalityCertificate, certify_lower_level
 
 #: An example MPCC file (Bard 1988, F* = 17) shipped with the package: `bilevel solve-mpcc` it.
 EXAMPLE_MPCC = Path(__file__).resolve().parent / "examples" / "bard1988_ex1.json"
@@ -62,7 +75,10 @@ EXAMPLE_MPCC = Path(__file__).resolve().parent / "examples" / "bard1988_ex1.json
 __all__ = [
     "BRANCH_IPOPT_OPTIONS",
     "EXAMPLE_MPCC",
+    "GLOBAL_STRATEGIES",
     "IPOPT_PROFILES",
+    "LOCAL_STRATEGIES",
+    "MIP_BACKENDS",
     "MPCC",
     "NLP_BACKENDS",
     "QP_BACKENDS",
@@ -71,6 +87,7 @@ __all__ = [
     "ActiveSetOptions",
     "ActiveSetResult",
     "ActiveSetSolver",
+    "BigMError",
     "BilevelError",
     "BilevelProblem",
     "BilevelResult",
@@ -91,15 +108,23 @@ __all__ = [
     "MPCCFormatError",
     "MPCCResult",
     "MPCCSolver",
+    "MixedInteger",
+    "MixedIntegerOptions",
+    "MixedIntegerProgram",
+    "MixedIntegerSolver",
     "NonConvexError",
+    "OptimalityCertificate",
     "OptionError",
+    "PairBound",
     "PairKind",
     "PointAssessment",
+    "ProblemClassError",
     "QualificationReport",
     "QualificationWarning",
     "RelaxedNLP",
     "SideSlacks",
     "Solution",
+    "StrategyOptions",
     "UnknownStrategyError",
     "build_nlp_solver",
     "build_qp_solver",
@@ -113,4 +138,5 @@ __all__ = [
     "registry",
     "solve",
     "solve_mpcc",
+    "tighten_pair_bounds",
 ]

@@ -8,7 +8,8 @@ line on stderr naming the option or file and the value; `-v` adds the traceback.
 
 With --json the last line on stdout is one JSON object
 {"file", "strategy", "status", "objective", "complementarity_residual", "constraint_violation",
- "iterations", "wall_time_s", "w"}; logs go to stderr.
+ "iterations", "wall_time_s", "w"} (the global strategies add "proven", "gap", "bound",
+"mip_solver"); logs go to stderr.
 """
 
 from __future__ import annotations
@@ -25,9 +26,16 @@ from collections.abc import Sequence
 from . import EXAMPLE_MPCC
 from .backends import NLP_BACKENDS
 from .errors import BilevelError
+from .mixed_integer_solver import MixedIntegerSolver
 from .mpcc import MPCC
 from .mpcc_solver import MPCCSolver
-from .reformulations import STRATEGIES, options_from_strings
+from .reformulations import (
+    GLOBAL_STRATEGIES,
+    LOCAL_STRATEGIES,
+    STRATEGIES,
+    HomotopyOptions,
+    options_from_strings,
+)
 
 log = logging.getLogger("bilevel")
 
@@ -59,39 +67,38 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     mpcc = MPCC.from_json(args.file)
     log.info("loaded %s: n_w=%d n_g=%d n_comp=%d", args.file, mpcc.n_w, mpcc.n_g, mpcc.n_comp)
-    solver = MPCCSolver(
-        mpcc,
-        args.strategy,
-        args.nlp,
-        strategy_options=options_from_strings(
-            args.strategy, _parse_options(args.option, "--option", typed=False)
-        ),
-        nlp_options=_parse_options(args.nlp_option, "--nlp-option", typed=True) or None,
-    )
-    result = solver.solve(multistart=args.multistart, seed=args.seed)
-    out = {"file": args.file, **result.to_dict(), "wall_time_s": time.perf_counter() - t0}
-    out = {
-        k: out[k]
-        for k in (
-            "file",
-            "strategy",
-            "status",
-            "objective",
-            "complementarity_residual",
-            "constraint_violation",
-            "iterations",
-            "wall_time_s",
-            "w",
+    options = options_from_strings(
+        args.strategy, _parse_options(args.option, "--option", typed=False))
+    if args.strategy in GLOBAL_STRATEGIES:
+        if args.multistart or args.nlp_option:
+            raise BilevelError(f"--multistart and --nlp-option do not apply to the mixed-integer "
+                               f"strategy {args.strategy!r}")
+        result = MixedIntegerSolver(mpcc, args.strategy, options).solve()
+    else:
+        solver = MPCCSolver(
+            mpcc,
+            args.strategy,
+            args.nlp,
+            strategy_options=options,
+            nlp_options=_parse_options(args.nlp_option, "--nlp-option", typed=True) or None,
         )
-    }
+        result = solver.solve(multistart=args.multistart, seed=args.seed)
+    out = {"file": args.file, **result.to_dict(), "wall_time_s": time.perf_counter() - t0}
+    keys = ["file", "strategy", "status", "objective", "complementarity_residual",
+            "constraint_violation", "iterations", "wall_time_s", "w"]
+    keys += [k for k in ("proven", "gap", "bound", "mip_solver") if k in out]
+    out = {k: out[k] for k in keys}
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{args.file}: {result.status} with {args.strategy}/{args.nlp}")
+        solver_name = result.nlp if result.optimality is not None else args.nlp
+        print(f"{args.file}: {result.status} with {args.strategy}/{solver_name}")
         print(f"  objective                {result.objective:.10g}")
         print(f"  complementarity residual {result.complementarity_residual:.3e}")
         print(f"  constraint violation     {result.constraint_violation:.3e}")
         print(f"  iterations {result.iterations}, wall time {out['wall_time_s']:.3f} s")
+        if result.optimality is not None:
+            print(f"  {result.optimality}")
     return 0 if result.success else 1
 
 
@@ -138,13 +145,19 @@ def _verbose(p: argparse.ArgumentParser, default: object = False) -> None:
 
 def _options_text() -> str:
     """The --option keys of every strategy with their types, for --help."""
-    common = [f.name for f in dataclasses.fields(STRATEGIES["scholtes"][1])]
-    parts = [", ".join(common) + " (every strategy)"]
-    for name, (_, opt_cls) in sorted(STRATEGIES.items()):
-        fields = dataclasses.fields(opt_cls)
+    common = [f.name for f in dataclasses.fields(HomotopyOptions)]
+    parts = [", ".join(common) + " (every local strategy)"]
+    for name in sorted(LOCAL_STRATEGIES):
+        fields = dataclasses.fields(STRATEGIES[name][1])
         extra = [f"{f.name} ({f.type})" for f in fields if f.name not in common]
         if extra:
             parts.append(f"{name}: " + ", ".join(extra))
+    by_class: dict[type, list[str]] = {}
+    for name in GLOBAL_STRATEGIES:
+        by_class.setdefault(STRATEGIES[name][1], []).append(name)
+    for opt_cls, names in by_class.items():
+        fields = dataclasses.fields(opt_cls)
+        parts.append(f"{', '.join(names)}: " + ", ".join(f"{f.name} ({f.type})" for f in fields))
     return "; ".join(parts)
 
 

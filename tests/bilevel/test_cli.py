@@ -120,7 +120,7 @@ def test_help_lists_choices_and_the_shipped_example(capsys):
     with pytest.raises(SystemExit):
         main(["solve-mpcc", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "{direct,fischer_burmeister,penalty,scholtes}" in text
+    assert "{big_m,direct,fischer_burmeister,global,penalty,scholtes,sos1}" in text
     assert "{ipopt,sqpmethod,fatrop}" in text
     assert str(EXAMPLE) in text.replace(" ", "") or str(EXAMPLE) in text
     assert EXAMPLE.is_file()
@@ -129,8 +129,26 @@ def test_help_lists_choices_and_the_shipped_example(capsys):
 def test_strategies_lists_all(capsys):
     assert main(["strategies", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
-    assert {r["name"] for r in rows} == {"direct", "scholtes", "penalty", "fischer_burmeister"}
-    assert all("sigma_0" in r["options"] for r in rows)
+    assert {r["name"] for r in rows} == {"direct", "scholtes", "penalty", "fischer_burmeister",
+                                         "global", "big_m", "sos1"}
+    local = {"direct", "scholtes", "penalty", "fischer_burmeister"}
+    assert all("sigma_0" in r["options"] for r in rows if r["name"] in local)
+    assert all("mip_gap" in r["options"] and "sigma_0" not in r["options"] for r in rows
+               if r["name"] not in local)
+
+
+def test_global_strategy_solves_the_example_with_a_proof(capsys):
+    """Bard (1988) is QP-QP with linear constraints: SCIP proves F = 17 (SOS1: the lower
+    level's multipliers have no bound on the LP relaxation)."""
+    assert main(["solve-mpcc", str(EXAMPLE), "--strategy", "global", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert data["status"] == "solved" and data["proven"] is True
+    assert data["objective"] == pytest.approx(17.0, abs=1e-6) and data["gap"] <= 1e-9
+    assert data["mip_solver"] == "scip"
+    assert main(["solve-mpcc", str(EXAMPLE), "--strategy", "big_m"]) == 2
+    assert "no big-M bound for complementarity pair 'pair[0]'" in capsys.readouterr().err
+    assert main(["solve-mpcc", str(EXAMPLE), "--strategy", "sos1", "--multistart", "2"]) == 2
+    assert "--multistart" in capsys.readouterr().err
 
 
 def test_console_script_runs_in_subprocess():

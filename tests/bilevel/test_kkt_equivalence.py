@@ -22,7 +22,7 @@ from scipy.optimize import linprog
 import bilevel as bl
 from bilevel.qp import solve_qp
 
-STRATEGY_NAMES = sorted(bl.STRATEGIES)
+STRATEGY_NAMES = sorted(bl.LOCAL_STRATEGIES)
 
 
 @dataclass

@@ -166,7 +166,7 @@ def test_default_strategy_solves_most() -> None:
 
 
 # --- (d) soundness: no certified result beats a global optimum -----------------------------------
-@pytest.mark.parametrize("strategy", sorted(bl.STRATEGIES))
+@pytest.mark.parametrize("strategy", sorted(bl.LOCAL_STRATEGIES))
 def test_no_strategy_beats_known_optimum(strategy: str) -> None:
     offenders = []
     for key in _IDS:

@@ -95,7 +95,7 @@ def _chains(strategy):
 
 
 @settings(max_examples=40, deadline=None)
-@given(mpcc_with_solution(), st.sampled_from(sorted(bl.STRATEGIES)))
+@given(mpcc_with_solution(), st.sampled_from(sorted(bl.LOCAL_STRATEGIES)))
 def test_lift_then_invert_is_the_identity(data, strategy):
     m, w_star, p0 = data
     assert m.complementarity_residual(w_star, p0) <= 1e-12
