@@ -52,12 +52,14 @@ class PairBound:
 @dataclass
 class Tightening:
     """Bounds per pair; `feasible` is False when the relaxation itself has no point (then the
-    MPCC has none either); `lps` counts the LPs solved."""
+    MPCC has none either); `lps` counts the LPs solved; `complete` is False when a deadline
+    stopped the tightening (the pairs not reached keep inf)."""
 
     pairs: list[PairBound]
     feasible: bool
     lps: int
     time_s: float
+    complete: bool = True
 
 
 def relaxation(data, fixed: list[str] | None = None) -> MIPModel:
@@ -77,8 +79,10 @@ def relaxation(data, fixed: list[str] | None = None) -> MIPModel:
 
 
 def tighten_pair_bounds(data, names: tuple[str, ...] | list[str], rounds: int = 3, *,
-                        seed: int = 0, threads: int = 1) -> Tightening:
-    """The bounds above for every pair of `data` (a `MIPData`), `rounds` rounds at most."""
+                        seed: int = 0, threads: int = 1,
+                        deadline: float | None = None) -> Tightening:
+    """The bounds above for every pair of `data` (a `MIPData`), `rounds` rounds at most, until
+    `deadline` (a `time.perf_counter()` value) if given."""
     t0 = time.perf_counter()
     n_c, n_g = data.n_comp, int(data.A.shape[0])
     fixed = [""] * n_c
@@ -113,11 +117,15 @@ def tighten_pair_bounds(data, names: tuple[str, ...] | list[str], rounds: int = 
             return -1.0
         return np.inf
 
+    complete = True
     for _ in range(int(rounds)):
         changed = False
         for i in range(n_c):
             if fixed[i]:
                 continue
+            if deadline is not None and time.perf_counter() > deadline:
+                complete = False
+                break
             for side in ("G", "H"):
                 value = side_max(side, i)
                 if value <= ZERO_TOL:  # 0 at most, or (-1) the other side can never be 0
@@ -126,7 +134,7 @@ def tighten_pair_bounds(data, names: tuple[str, ...] | list[str], rounds: int = 
                     lp.set_row_bounds(first + i, -off[i], -off[i])
                     break
                 (G_max if side == "G" else H_max)[i] = value
-        if not changed:
+        if not changed or not complete:
             break
     pairs = []
     for i, name in enumerate(names):
@@ -136,4 +144,4 @@ def tighten_pair_bounds(data, names: tuple[str, ...] | list[str], rounds: int = 
             pairs.append(PairBound(name, float(G_max[i]), 0.0, "H", "fixed"))
         else:
             pairs.append(PairBound(name, float(G_max[i]), float(H_max[i])))
-    return Tightening(pairs, True, lps, time.perf_counter() - t0)
+    return Tightening(pairs, True, lps, time.perf_counter() - t0, complete)

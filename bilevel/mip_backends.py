@@ -196,6 +196,7 @@ class HighsLP:
         objective = float(info.objective_function_value) if has_x else np.inf
         if self.is_mip:
             bound = float(info.mip_dual_bound)
+            bound = -np.inf if bound <= -1e20 else bound
             nodes = int(info.mip_node_count)
         else:
             bound = objective if status == "optimal" else -np.inf
@@ -274,7 +275,7 @@ def _solve_scip(model: MIPModel, start: np.ndarray | None, *, seed: int = 0, thr
             m.setSolVal(sol, xs[j], float(start[j]))
         if epigraph is not None:
             m.setSolVal(sol, epigraph, 0.5 * float(start @ model.Q @ start))
-        accepted = "accepted" if m.trySol(sol, free=True) else "rejected"
+        accepted = "accepted" if m.addSol(sol, free=True) else "rejected"
     t0 = time.perf_counter()
     m.optimize()
     dt = time.perf_counter() - t0
@@ -288,6 +289,7 @@ def _solve_scip(model: MIPModel, start: np.ndarray | None, *, seed: int = 0, thr
         x = np.array([m.getSolVal(best, v) for v in xs], dtype=float)
         objective = float(m.getSolObjVal(best))
     bound = float(m.getDualbound()) if status != "infeasible" else np.inf
+    bound = -np.inf if bound <= -1e20 else (np.inf if bound >= 1e20 else bound)
     return MIPOutcome(status, x, objective, bound, int(m.getNNodes()), dt, "scip", accepted, st)
 
 

@@ -90,9 +90,11 @@ class MixedIntegerSolver:
                 cm = self.canonical
                 side, expr = ("G", cm.G[i]) if not np.isfinite(pb.G_max) else ("H", cm.H[i])
                 at = f" at parameters p = {np.round(p, 6).tolist()}" if p.size else ""
+                why = (f"is unbounded on the LP relaxation{at}" if tight.complete else
+                       "was not reached before the time limit stopped the bound tightening")
                 raise BigMError(
                     f"{self.mpcc.name}: no big-M bound for complementarity pair '{pb.name}': its "
-                    f"side {side} = {expr} is unbounded on the LP relaxation{at}; declare a bound "
+                    f"side {side} = {expr} {why}; declare a bound "
                     "on it (a variable bound or an upper-level constraint, e.g. on that "
                     "multiplier) or use strategy 'sos1' or 'global' (SOS1, no bound needed)")
         return tight.pairs
@@ -114,33 +116,30 @@ class MixedIntegerSolver:
         """The MIP: columns [z; one binary per big-M pair; two slacks per SOS1 pair]."""
         n_z, n_g, n_c = data.n_z, int(data.A.shape[0]), data.n_comp
         base = relaxation(data, [pb.fixed for pb in pairs])
-        big = [i for i, pb in enumerate(pairs) if pb.form == "big_m"]
-        sos = [i for i, pb in enumerate(pairs) if pb.form == "sos1"]
-        n_b, n_s = len(big), 2 * len(sos)
-        n = n_z + n_b + n_s
-        A = sp.hstack([base.A, sp.csr_matrix((n_g + 2 * n_c, n_b + n_s))], format="lil")
-        rows, lo, hi = [A], [base.row_lb], [base.row_ub]
-        for k, i in enumerate(big):  # G_i - M_G u <= 0,  H_i + M_H u <= M_H
-            pb, col = pairs[i], n_z + k
-            r = sp.lil_matrix((2, n))
-            r[0, :n_z] = data.JG[i].toarray()
-            r[0, col] = -pb.M_G
-            r[1, :n_z] = data.JH[i].toarray()
-            r[1, col] = pb.M_H
-            rows.append(r)
-            lo.append([-np.inf, -np.inf])
-            hi.append([-data.g0[i], pb.M_H - data.h0[i]])
-        for k, i in enumerate(sos):  # G_i - s_G = 0,  H_i - s_H = 0
-            col = n_z + n_b + 2 * k
-            r = sp.lil_matrix((2, n))
-            r[0, :n_z] = data.JG[i].toarray()
-            r[0, col] = -1.0
-            r[1, :n_z] = data.JH[i].toarray()
-            r[1, col + 1] = -1.0
-            rows.append(r)
-            lo.append([-data.g0[i], -data.h0[i]])
-            hi.append([-data.g0[i], -data.h0[i]])
-        s_ub = np.ravel([[pairs[i].G_max, pairs[i].H_max] for i in sos]) if sos else np.zeros(0)
+        big = np.array([i for i, pb in enumerate(pairs) if pb.form == "big_m"], dtype=int)
+        sos = np.array([i for i, pb in enumerate(pairs) if pb.form == "sos1"], dtype=int)
+        n_b, k_s = len(big), len(sos)
+        n = n_z + n_b + 2 * k_s
+        M_G = np.array([pairs[i].M_G for i in big])
+        M_H = np.array([pairs[i].M_H for i in big])
+        eye_b, eye_s = sp.identity(n_b, format="csr"), sp.identity(k_s, format="csr")
+        slack_G = sp.kron(eye_s, sp.csr_matrix([[1.0, 0.0]]), format="csr")  # columns s_G
+        slack_H = sp.kron(eye_s, sp.csr_matrix([[0.0, 1.0]]), format="csr")  # columns s_H
+        zero = lambda r, c: sp.csr_matrix((r, c))
+        blocks = [
+            [base.A, zero(n_g + 2 * n_c, n_b), zero(n_g + 2 * n_c, 2 * k_s)],
+            # big-M: G_i - M_G u_i <= -g0_i,  H_i + M_H u_i <= M_H - h0_i
+            [data.JG[big], -sp.diags(M_G) @ eye_b, zero(n_b, 2 * k_s)],
+            [data.JH[big], sp.diags(M_H) @ eye_b, zero(n_b, 2 * k_s)],
+            # SOS1: G_i - s_G = -g0_i,  H_i - s_H = -h0_i
+            [data.JG[sos], zero(k_s, n_b), -slack_G],
+            [data.JH[sos], zero(k_s, n_b), -slack_H],
+        ]
+        g0, h0 = data.g0, data.h0
+        lo = [base.row_lb, np.full(2 * n_b, -np.inf), -g0[sos], -h0[sos]]
+        hi = [base.row_ub, -g0[big], M_H - h0[big], -g0[sos], -h0[sos]]
+        n_s = 2 * k_s
+        s_ub = np.ravel([[pairs[i].G_max, pairs[i].H_max] for i in sos]) if k_s else np.zeros(0)
         Q = None
         if data.quadratic:
             Q = np.zeros((n, n))
@@ -150,17 +149,17 @@ class MixedIntegerSolver:
         names += [f"s{side}[{pairs[i].name}]" for i in sos for side in ("G", "H")]
         model = MIPModel(
             c=np.concatenate([data.c, np.zeros(n_b + n_s)]),
-            A=sp.vstack(rows, format="csr"),
-            row_lb=np.concatenate([np.asarray(v, dtype=float) for v in lo]),
-            row_ub=np.concatenate([np.asarray(v, dtype=float) for v in hi]),
+            A=sp.bmat(blocks, format="csr"),
+            row_lb=np.concatenate(lo),
+            row_ub=np.concatenate(hi),
             lb=np.concatenate([data.lbz, np.zeros(n_b + n_s)]),
             ub=np.concatenate([data.ubz, np.ones(n_b), s_ub]),
             integer=np.concatenate([np.zeros(n_z, bool), np.ones(n_b, bool), np.zeros(n_s, bool)]),
             c0=data.c0, Q=Q,
-            sos1=[(n_z + n_b + 2 * k, n_z + n_b + 2 * k + 1) for k in range(len(sos))],
+            sos1=[(n_z + n_b + 2 * k, n_z + n_b + 2 * k + 1) for k in range(k_s)],
             names=names,
         )
-        return model, {"big": big, "sos": sos}
+        return model, {"big": big.tolist(), "sos": sos.tolist()}
 
     # --- branch polish -------------------------------------------------------------------
     def _branch(self, data: MIPData, z: np.ndarray, pairs: list[PairBound]
@@ -227,7 +226,7 @@ class MixedIntegerSolver:
         opts = self.options
         data = self.program.numbers(p)
         tight = tighten_pair_bounds(data, self.program.pair_names, opts.tightening_rounds,
-                                    seed=opts.seed, threads=opts.threads)
+                                    seed=opts.seed, threads=opts.threads, deadline=deadline)
         if not tight.feasible:
             return self._infeasible(p, data, tight, t_start)
         pairs = self._forms(tight, data, p)
