@@ -286,8 +286,8 @@ class MixedIntegerSolver:
         success = bool(has_point and a.violation <= self.feas_tol
                        and a.complementarity <= self.residual_tol and np.isfinite(a.objective))
         bound = out.bound
-        if has_point and np.isfinite(bound):
-            gap = max(0.0, f_val - bound) / max(1.0, abs(f_val))
+        if has_point and np.isfinite(bound):  # the MIP's own gap: its incumbent and its bound
+            gap = max(0.0, out.objective - bound) / max(1.0, abs(out.objective))
         else:
             gap = 0.0 if out.status == "infeasible" else np.inf
         proven = (out.status == "infeasible"
@@ -296,7 +296,7 @@ class MixedIntegerSolver:
         cert = OptimalityCertificate(
             backend, klass, formulation, out.status, bool(proven), float(f_val), float(bound),
             float(gap), pairs, out.nodes, out.time_s, tight.time_s, tight.lps, start_state,
-            float(start_obj), polished)
+            float(start_obj), polished, float(out.objective))
         if success:
             status = "solved"
         elif out.status == "infeasible":

@@ -78,8 +78,10 @@ class OptimalityCertificate:
     integer term); formulation: "big_m", "sos1", "big_m+sos1" or "none"; status: the MIP
     solver's outcome ("optimal", "time_limit", "infeasible", ...); proven: optimality (or
     infeasibility) proven, the gap within the requested mip_gap and no limit hit; objective:
-    the result's objective (after the polish); bound: the solver's dual bound; gap:
-    (objective - bound) / max(1, |objective|), >= 0 (inf without a bound); pairs: the bound
+    the result's objective (after the polish); mip_objective: the MIP incumbent's value as the
+    solver states it (the polish moves it by at most the solvers' feasibility tolerance);
+    bound: the solver's dual bound; gap: the MIP's gap (mip_objective - bound) /
+    max(1, |mip_objective|), >= 0 (inf without a bound); pairs: the bound
     found per pair and the big-M used (`bilevel.bound_tightening.PairBound`); start: whether
     a warm incumbent was given and taken ("accepted", "rejected", "none").
     """
@@ -100,6 +102,7 @@ class OptimalityCertificate:
     start: str = "none"
     start_objective: float = float("nan")
     polished: bool = False
+    mip_objective: float = float("nan")
 
     def __str__(self) -> str:
         state = "proven" if self.proven else "NOT proven"

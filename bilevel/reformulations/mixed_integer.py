@@ -161,6 +161,7 @@ def _check_psd(Q: np.ndarray, prog: MixedIntegerProgram, where: str = "") -> Non
         return
     v = vecs[:, 0]
     top = np.argsort(-np.abs(v))[:3]
+    v = v * np.sign(v[top[0]])  # the largest component positive
     along = " + ".join(f"{v[j]:.3g} {prog.variable_names[j]}" for j in top if abs(v[j]) > 1e-6)
     raise ProblemClassError(
         f"{prog.name}: the objective is not convex{where}: its Hessian has eigenvalue "
