@@ -247,7 +247,7 @@ class MixedIntegerSolver:
                             t_start)
 
     def _describe(self, pairs: list[PairBound], data: MIPData) -> tuple[str, str]:
-        forms = {pb.form for pb in pairs} - {"fixed"}
+        forms = {pb.form for pb in pairs} - {"fixed", ""}
         formulation = "+".join(f for f in ("big_m", "sos1") if f in forms) or "none"
         integer = "MI" if forms else ""
         return formulation, integer + ("QP" if data.quadratic else "LP")
@@ -285,7 +285,7 @@ class MixedIntegerSolver:
         has_point = out.x is not None
         success = bool(has_point and a.violation <= self.feas_tol
                        and a.complementarity <= self.residual_tol and np.isfinite(a.objective))
-        bound = out.bound
+        bound = np.inf if out.status == "infeasible" else out.bound
         if has_point and np.isfinite(bound):  # the MIP's own gap: its incumbent and its bound
             gap = max(0.0, out.objective - bound) / max(1.0, abs(out.objective))
         else:

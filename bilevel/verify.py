@@ -111,7 +111,8 @@ class OptimalityCertificate:
                 f"{self.bound:.10g}, gap {self.gap:.2e}, {self.nodes} nodes")
         forms = {}
         for pb in self.pairs:
-            forms[pb.form] = forms.get(pb.form, 0) + 1
+            if pb.form:  # empty when no MIP was built (an infeasible relaxation)
+                forms[pb.form] = forms.get(pb.form, 0) + 1
         counts = ", ".join(f"{v} {k}" for k, v in sorted(forms.items()))
         return head + (f"; pairs: {counts}" if counts else "") + (
             f"; warm incumbent {self.start}" if self.start != "none" else "")

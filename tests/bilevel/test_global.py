@@ -181,9 +181,7 @@ def _enumerate_vertices(data) -> float:
     return best
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(small_bilevel_lps())
-def test_global_beats_every_certified_local_answer_and_matches_vertex_enumeration(data):
+def _check_against_local_and_vertices(data) -> None:
     prob, _, _ = _model(data)
     res = bl.solve(prob, "global")
     best = _enumerate_vertices(data)
@@ -199,6 +197,70 @@ def test_global_beats_every_certified_local_answer_and_matches_vertex_enumeratio
         if local.success and local.certificate.ok(1e-6):
             assert res.objective <= local.objective + 1e-6 * max(1.0, abs(local.objective)), (
                 strategy, local.objective, res.objective)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_bilevel_lps())
+def test_global_beats_every_certified_local_answer_and_matches_vertex_enumeration(data):
+    _check_against_local_and_vertices(data)
+
+
+@pytest.mark.slow
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_bilevel_lps())
+def test_global_against_local_answers_and_vertices_many_examples(data):
+    _check_against_local_and_vertices(data)
+
+
+def test_parameters_change_the_numbers_between_solves():
+    """Build once, solve at several parameter values: the objective's Hessian depends on the
+    parameter, so its convexity is checked per solve and refused (with the value) when lost."""
+    y, q = ca.SX.sym("y"), ca.SX.sym("q")
+    ll = bl.ConvexLowerLevel(y, q, -y, [y - q, -y], name="ll")  # y = q for q >= 0
+    prob = bl.BilevelProblem(name="param")
+    weight = prob.parameter("weight", value=1.0)
+    x = prob.variable("x", lb=0, ub=3)
+    h = prob.add_lower_level(ll, parameters=x)
+    prob.minimize(weight * (x - 1) ** 2 - h.y)  # min over x of weight (x - 1)^2 - x
+    solver = bl.BilevelSolver(prob, "global")
+    for w in (1.0, 2.0, 0.5):
+        res = solver.solve([w])
+        x_star = min(3.0, 1 + 1 / (2 * w))
+        assert res.certificate.optimality.proven
+        assert res.objective == pytest.approx(w * (x_star - 1) ** 2 - x_star, abs=1e-9)
+    with pytest.raises(bl.ProblemClassError, match=r"param: the objective is not convex at "
+                       r"parameters p = \[-1.0\]: its Hessian has eigenvalue -2"):
+        solver.solve([-1.0])
+
+
+def test_infeasible_problems_are_proven_infeasible():
+    y, q = ca.SX.sym("y"), ca.SX.sym("q")
+    empty = bl.ConvexLowerLevel(y, q, y, [q + 1 - y, y - q], name="empty")  # y >= q + 1, y <= q
+    boxed = bl.ConvexLowerLevel(y, q, y, [-y, y - 5], name="boxed")  # argmin y = 0
+    for ll, upper in ((empty, None), (boxed, lambda h: 1 - h.y)):  # upper: y >= 1 clashes
+        prob = bl.BilevelProblem(name="infeasible")
+        x = prob.variable("x", lb=0, ub=1)
+        h = prob.add_lower_level(ll, parameters=x)
+        prob.minimize(x + h.y)
+        if upper is not None:
+            prob.subject_to(upper(h))
+        for strategy in bl.GLOBAL_STRATEGIES:
+            res = bl.solve(prob, strategy)
+            opt = res.certificate.optimality
+            assert res.status == "infeasible" and not res.success, (ll.name, strategy)
+            assert opt.status == "infeasible" and opt.proven and opt.bound == np.inf
+
+
+def test_a_problem_without_lower_levels_is_a_plain_qp():
+    prob = bl.BilevelProblem(name="plain")
+    x = prob.variable("x", 2, lb=-1, ub=3)
+    prob.subject_to(x[0] + x[1] - 1)  # x0 + x1 <= 1
+    prob.minimize(ca.sumsqr(x - 1) + x[0])
+    res = bl.solve(prob, "global")
+    opt = res.certificate.optimality
+    assert opt.solver == "highs" and opt.problem_class == "QP" and opt.formulation == "none"
+    assert opt.proven and res.objective == pytest.approx(0.875, abs=1e-9)  # x = (0.25, 0.75)
+    np.testing.assert_allclose(res.value(x), [0.25, 0.75], atol=1e-6)
 
 
 # --- warm starts, time limit, determinism -------------------------------------------------------
