@@ -139,7 +139,9 @@ class MixedIntegerSolver:
         lo = [base.row_lb, np.full(2 * n_b, -np.inf), -g0[sos], -h0[sos]]
         hi = [base.row_ub, -g0[big], M_H - h0[big], -g0[sos], -h0[sos]]
         n_s = 2 * k_s
-        s_ub = np.ravel([[pairs[i].G_max, pairs[i].H_max] for i in sos]) if k_s else np.zeros(0)
+        margin = self.options.bound_margin  # the slacks' caps get the big-M margin as well
+        s_ub = np.ravel([[pairs[i].G_max, pairs[i].H_max] for i in sos]) * (1 + margin) + margin \
+            if k_s else np.zeros(0)
         Q = None
         if data.quadratic:
             Q = np.zeros((n, n))
@@ -232,7 +234,7 @@ class MixedIntegerSolver:
         pairs = self._forms(tight, data, p)
         backend = self._backend(pairs, data)
         model, layout = self._model(data, pairs)
-        start_w = warm.w if warm is not None else w0
+        start_w = w0 if warm is None else finite_vector(warm.w, m.n_w, f"{m.name}: warm.w")
         start, start_obj = None, np.nan
         if start_w is not None:
             got = self._start(data, start_w, p, pairs, layout, model.n)

@@ -4,7 +4,7 @@ Hypothesis draws strongly convex parametric QPs and QCQPs with a planted active 
 parameter, then evaluates them at random parameters (so the active set changes). The bilevel
 problem has no upper-level choice (objective 0, parameters fixed), so its MPCC feasible set is
 exactly the lower level's KKT set; every strategy must return the argmin that proxsuite (QP) or
-cvxpy/Clarabel (QCQP) computes independently.
+cvxpy/Clarabel (QCQP) computes independently (the global strategies too, on the QPs).
 """
 
 from __future__ import annotations
@@ -23,6 +23,9 @@ import bilevel as bl
 from bilevel.qp import solve_qp
 
 STRATEGY_NAMES = sorted(bl.LOCAL_STRATEGIES)
+# the global ones too (a QP lower level is in their class), but big_m: it needs multiplier
+# bounds that the LP relaxation of a lower level does not give (tests/bilevel/test_global.py)
+QP_STRATEGY_NAMES = sorted(set(bl.STRATEGIES) - {"big_m"})
 
 
 @dataclass
@@ -158,7 +161,7 @@ def _check(qp: RandomQP, strategy: str) -> None:
     res = bl.solve(prob, strategy)
     y = np.atleast_1d(res.value(handle.y))
     lam = np.atleast_1d(res.value(handle.lam))
-    assert res.success, (res.status, res.mpcc_result.history[-1])
+    assert res.success, (res.status, res.mpcc_result.history[-1:], res.mpcc_result.optimality)
     mr = res.mpcc_result
     detail = (mr.polished, mr.complementarity_residual, str(res.certificate))
     np.testing.assert_allclose(y, y_ref, atol=1e-6, rtol=0, err_msg=str(detail))
@@ -166,7 +169,7 @@ def _check(qp: RandomQP, strategy: str) -> None:
     assert res.certificate is not None and res.certificate.ok(1e-6), str(res.certificate)
 
 
-@pytest.mark.parametrize("strategy", STRATEGY_NAMES)
+@pytest.mark.parametrize("strategy", QP_STRATEGY_NAMES)
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(qp=random_qps(quadratic_constraint=False))
 def test_qp_kkt_solution_equals_direct_solution(strategy: str, qp: RandomQP) -> None:
