@@ -72,7 +72,9 @@ class MPCC:
     `kernels`: `KernelRows` blocks of g (as `BilevelProblem.kernel` writes them); their rows are
     checked at construction. `stages`: a `bilevel.stages.StageMap` (the stage of every variable,
     row and pair, as `BilevelProblem.stage` declares them; None: everything global), checked at
-    construction (sizes, coupling rule).
+    construction (sizes, coupling rule). `row_names` / `pair_names` label the rows of g and the
+    pairs in messages (default "g[i]" / "pair[i]"; `BilevelProblem.to_mpcc` names them after the
+    declarations).
     """
 
     w: ca.SX
@@ -95,6 +97,8 @@ class MPCC:
     meta: dict = field(default_factory=dict)
     kernels: tuple[KernelRows, ...] = ()
     stages: StageMap | None = None
+    row_names: tuple[str, ...] = ()
+    pair_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.w = as_symbol_vector(self.w, f"{self.name}: w")
@@ -144,6 +148,8 @@ class MPCC:
             i = int(np.flatnonzero(self.ubG != INF)[0])
             raise DeclarationError(f"{self.name}: ubG must be +inf, got ubG[{i}] = {self.ubG[i]}")
         self.kinds = classify_pairs(self.lbG, self.lbH, self.ubH)
+        self.row_names = _labels(self.row_names, n_g, "g", f"{self.name}: row_names")
+        self.pair_names = _labels(self.pair_names, n_c, "pair", f"{self.name}: pair_names")
         self.kernels = tuple(self.kernels or ())
         check_kernel_rows(self.kernels, self.w, self.p, self.g, self.name)
         self.stages = check_stage_map(self.stages, self.w, self.g, self.G, self.H, self.name)
@@ -280,6 +286,16 @@ def pair_residuals(
     return np.nan_to_num(res, nan=np.inf)
 
 
+def _labels(names: object, n: int, prefix: str, what: str) -> tuple[str, ...]:
+    """n labels: the given ones (checked for count) or prefix[i]."""
+    if not names:
+        return tuple(f"{prefix}[{i}]" for i in range(n))
+    out = tuple(str(s) for s in names)  # type: ignore[union-attr]
+    if len(out) != n:
+        raise DeclarationError(f"{what} must have {n} entries, got {len(out)}")
+    return out
+
+
 _KIND_CODE = {PairKind.STANDARD: 0, PairKind.UPPER_ONLY: 1, PairKind.H_FREE: 2, PairKind.BOX: 3}
 
 
@@ -322,6 +338,8 @@ class CanonicalMPCC:
     parent: CanonicalMPCC | None = None
     side_values: ca.Function | None = None  # (parent z, p) -> the sides that became slacks
     kernels: tuple = ()  # the source's kernels (positions unchanged: rows and z are appended)
+    row_names: tuple[str, ...] = ()  # one per row of g (the source's first), for messages
+    pair_names: tuple[str, ...] = ()  # one per pair, after the source pair it comes from
     stages: StageMap | None = None  # over z, g and these pairs; None: everything global
 
     def __post_init__(self) -> None:

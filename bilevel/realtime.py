@@ -10,12 +10,13 @@ replace a full interior-point solve:
 
 with H_f the Hessian of the objective alone (Gauss-Newton for least-squares costs: the
 constraint curvature is dropped, which keeps the QP convex), solved by a sparse interior-point
-QP solver (`REALTIME_QP_SOLVERS`). Steps are full (measured on the planner: monotone merit or filter
-tests rejected the steps that converge) unless the trial point's total violation exceeds a
-cap (ten times the start's, at least `THETA_CAP`) or its objective is not finite: then the step is
-halved. Only the returned point is judged: it is converged or it is reported as not. The call stops when the primal residual (largest violation) and the dual
-residual (``|grad f + J^T lam_g + lam_x|_inf``, scaled as IPOPT scales it) are within ``tol`` and
-``dual_tol``, at ``max_iter`` or at a deadline.
+QP solver (`REALTIME_QP_SOLVERS`). Steps are full (on the planner, monotone merit and filter
+tests rejected the very steps that converge) unless the trial point's total violation exceeds
+a cap (ten times the start's, at least `THETA_CAP`) or its objective is not finite: then the
+step is halved. Only the returned point is judged: converged, or reported as not. A call stops
+when the primal residual (largest violation) and the dual residual (``|grad f + J^T lam_g +
+lam_x|_inf``, scaled as IPOPT scales it) are within ``tol`` and ``dual_tol``, at ``max_iter``
+or at a deadline.
 
 The objective must be convex in the NLP's variables (least-squares costs, penalties); the
 constraints may be any smooth functions. Kernels are differentiated per kernel, as for IPOPT.

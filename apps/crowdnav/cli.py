@@ -20,8 +20,8 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 
-from crowdnav.sim.scenarios import FAMILIES
 from crowdnav.planners.config import SOLVE_MODES
+from crowdnav.sim.scenarios import FAMILIES
 
 log = logging.getLogger("crowdnav")
 

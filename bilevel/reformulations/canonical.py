@@ -32,6 +32,7 @@ class Canonicalize(PrefixReduction):
 def canonicalize(m: MPCC) -> CanonicalMPCC:
     """The canonical form of `m` (see `Canonicalize`)."""
     G_list, H_list, g_extra, lbg_extra, ubg_extra = [], [], [], [], []
+    pair_names, row_names = [], list(m.row_names)
     lbw, ubw = m.lbw.copy(), m.ubw.copy()
     box_lift = [
         i
@@ -49,6 +50,8 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
     for i, kind in enumerate(m.kinds):
         n_rows, n_pairs = len(g_extra), len(G_list)
         Gi, Hi, l, u = m.G[i], m.H[i], m.lbH[i], m.ubH[i]
+        name = m.pair_names[i]
+        n_rows, n_pairs = len(g_extra), len(G_list)
         if kind is PairKind.STANDARD:
             G_list.append(Gi)
             H_list.append(Hi - l)
@@ -88,6 +91,10 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
                 ubg_extra.append(0.0)
         row_stages += [pair_stages[i]] * (len(g_extra) - n_rows)
         new_pair_stages += [pair_stages[i]] * (len(G_list) - n_pairs)
+        new_pairs = len(G_list) - n_pairs
+        pair_names += [name] if new_pairs == 1 else [f"{name} (lower)", f"{name} (upper)"][
+            :new_pairs]
+        row_names += [f"{name} (canonical form)"] * (len(g_extra) - n_rows)
     z = ca.vertcat(m.w, a, b)
     n_l = 2 * len(box_lift)
     lbz = np.concatenate([lbw, np.zeros(n_l)])
@@ -109,6 +116,8 @@ def canonicalize(m: MPCC) -> CanonicalMPCC:
         kernels=tuple(m.kernels),
         stages=m.stages.extend(np.tile(pair_stages[np.asarray(box_lift, dtype=int)], 2),
                                row_stages, new_pair_stages),
+        row_names=tuple(row_names),
+        pair_names=tuple(pair_names),
     )
 
 

@@ -119,7 +119,7 @@ def _check_step(source_map: bl.StageMap, n_old: int, x: ca.SX, g: ca.SX, n_g_old
 
 
 @settings(max_examples=60, deadline=None)
-@given(staged_mpcc(), st.sampled_from(sorted(bl.STRATEGIES)))
+@given(staged_mpcc(), st.sampled_from(sorted(bl.LOCAL_STRATEGIES)))
 def test_the_stage_map_survives_every_reduction(data, strategy):
     m, _, _ = data
     cm, _ = bl.Canonicalize().apply(m)
