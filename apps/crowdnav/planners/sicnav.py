@@ -206,25 +206,16 @@ class SICNavPlanner:
                      scene["human_v"][:No], scene["targets"], scene["speeds"],
                      scene["human_p"][No:], scene["human_v"][No:], scene["segments"])
         deadline = None if cfg.time_budget is None else t_start + cfg.time_budget
-        # warm starts: the ORCA rollout, and the previous plan shifted by one step. In the
-        # real-time mode the shifted plan alone starts the solve when it is feasible; the ORCA
-        # rollout is then computed only if the fallback cascade needs it.
-        candidates = []
+        # warm starts: the ORCA rollout, and the previous plan shifted by one step; the cheaper
+        # feasible one starts the solve (in every mode: starting the real-time mode from the
+        # shifted plan alone raised the collision frequency 5x, docs/planner.md)
+        w_orca = b.rollout.run(p, scene)
+        candidates = [("warm_start", w_orca, *nlp.evaluate(w_orca, p))]
         if self._prev_controls is not None and self._prev_key == key:
             shifted = np.vstack([self._prev_controls[1:], np.full((1, 2), np.nan)])
             w_sh = b.rollout.run(p, scene, controls=shifted)
             candidates.append(("shifted", w_sh, *nlp.evaluate(w_sh, p)))
-
-        def orca_start():
-            w_orca = b.rollout.run(p, scene)
-            candidates.insert(0, ("warm_start", w_orca, *nlp.evaluate(w_orca, p)))
-
-        def feasible_starts():
-            return [c for c in candidates if c[3] <= 1e-5 and c[4] <= 1e-5]
-
-        if cfg.solve_mode != "realtime" or not feasible_starts():
-            orca_start()
-        feasible = feasible_starts()
+        feasible = [c for c in candidates if c[3] <= 1e-5 and c[4] <= 1e-5]
         start = min(feasible or candidates, key=lambda c: c[2])
         # solve
         t_solve = time.perf_counter()
@@ -246,9 +237,6 @@ class SICNavPlanner:
         if accepted:
             branch, w_use = "solver", out.w
         else:
-            if not any(c[0] == "warm_start" for c in candidates):
-                orca_start()
-                feasible = feasible_starts()
             branch, w_use = None, None
             for c in sorted(feasible, key=lambda c: BRANCHES.index(c[0])):
                 branch, w_use = c[0], c[1]
