@@ -2,11 +2,12 @@
 
     python benchmarks/planner_speed.py [--humans 1 2 3 5] [--horizons 4 8] [--episodes 1]
         [--max-steps 12] [--baseline-solves 3] [--neighbours K] [--family doorway]
-        [--solve-mode active_set|mpcc]
+        [--solve-modes mpcc active_set realtime]
 
-Each line is the bench-planner JSON of one (N, T) (whole planner calls, warm start included,
-structure built outside the timing; the Opti/IPOPT baseline on a random subset of the same
-recorded instances).
+Each line is the bench-planner JSON of one (solve mode, N, T) (whole planner calls, warm start
+included, structure built outside the timing). The Opti/IPOPT baseline runs once per (N, T), in
+the first mode's run, on a random subset of its recorded instances; every mode's line of that
+(N, T) carries it, so before and after come from the same run.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import argparse
 import json
 
 from crowdnav.planners.bench import bench_planner
+from crowdnav.planners.config import SOLVE_MODES
 from crowdnav.sim.scenarios import FAMILIES
 
 
@@ -28,17 +30,23 @@ def main() -> None:
     ap.add_argument("--baseline-solves", type=int, default=3)
     ap.add_argument("--neighbours", type=int, default=None)
     ap.add_argument("--family", default="doorway", choices=FAMILIES)
-    ap.add_argument("--solve-mode", default=None, choices=["active_set", "mpcc"])
+    ap.add_argument("--solve-modes", nargs="+", default=["mpcc"], choices=SOLVE_MODES)
     args = ap.parse_args()
     extra = {} if args.neighbours is None else {"interactive_neighbours": args.neighbours}
-    if args.solve_mode:
-        extra["solve_mode"] = args.solve_mode
     for T in args.horizons:
         for N in args.humans:
-            out = bench_planner(args.planner, N, T, args.episodes, max_steps=args.max_steps,
-                                baseline_solves=args.baseline_solves, family=args.family,
-                                **extra)
-            print(json.dumps(out), flush=True)
+            baseline = None
+            for k, mode in enumerate(args.solve_modes):
+                out = bench_planner(args.planner, N, T, args.episodes, max_steps=args.max_steps,
+                                    baseline_solves=args.baseline_solves if k == 0 else 0,
+                                    family=args.family, solve_mode=mode, **extra)
+                if k == 0 and out.get("baseline_median_ms") is not None:
+                    baseline = {key: out[key] for key in ("baseline_median_ms",
+                                                          "baseline_p95_ms", "baseline_solves")}
+                elif baseline:
+                    out.update(baseline)
+                    out["speedup_median"] = baseline["baseline_median_ms"] / out["median_ms"]
+                print(json.dumps(out), flush=True)
 
 
 if __name__ == "__main__":

@@ -136,6 +136,21 @@ class ActiveSetSolver:
         lbx[hi] = ubx[hi] = hv
         return lbx, ubx
 
+    def rebranch(self, x: np.ndarray, lam_x: np.ndarray, g_fixed: np.ndarray,
+                 options: ActiveSetOptions | None = None) -> np.ndarray | None:
+        """The next branch at a branch solution (x, bound multipliers lam_x in CasADi's sign
+        convention), or None: every biactive pair whose fixed side's multiplier says that side
+        wants to grow (above flip_tol * max(1, max |lam_x|)) moves to the other side."""
+        opts = options or ActiveSetOptions()
+        G, H = self.sides(x)
+        tol = opts.biactive_tol
+        biactive = (np.abs(G) <= tol) & (np.abs(H) <= tol)
+        fixed_mult = np.where(g_fixed, np.sign(self.g_coef) * lam_x[self.gi],
+                              np.sign(self.h_coef) * lam_x[self.hi])
+        scale = max(1.0, float(np.max(np.abs(lam_x)))) if lam_x.size else 1.0
+        flip = biactive & (fixed_mult > opts.flip_tol * scale)
+        return np.where(flip, ~g_fixed, g_fixed) if flip.any() else None
+
     def solve(self, p: np.ndarray, x0: np.ndarray,
               accept: Callable[[np.ndarray], tuple[bool, float]],
               options: ActiveSetOptions | None = None, *, deadline: float | None = None,
@@ -180,16 +195,10 @@ class ActiveSetSolver:
             best = ActiveSetResult(x_new, lam_x, np.array(sol["lam_g"]).ravel(), True, f, 0,
                                    status, g_fixed.copy(), 0)
             x = x_new
-            G, H = self.sides(x)
-            tol = opts.biactive_tol
-            biactive = (np.abs(G) <= tol) & (np.abs(H) <= tol)
-            fixed_mult = np.where(g_fixed, np.sign(self.g_coef) * lam_x[self.gi],
-                                  np.sign(self.h_coef) * lam_x[self.hi])
-            scale = max(1.0, float(np.max(np.abs(lam_x)))) if lam_x.size else 1.0
-            flip = biactive & (fixed_mult > opts.flip_tol * scale)
-            if not flip.any():
+            flipped = self.rebranch(x, lam_x, g_fixed, opts)
+            if flipped is None:
                 break
-            g_fixed = np.where(flip, ~g_fixed, g_fixed)
+            g_fixed = flipped
             r += 1
         if best is None:
             return ActiveSetResult(None, None, None, False, np.inf, iters, status, None, solves)

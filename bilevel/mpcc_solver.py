@@ -446,8 +446,21 @@ class MPCCSolver:
         if g_fixed.size != self.canonical.n_comp:
             raise DeclarationError(f"{m.name}: g_fixed must have {self.canonical.n_comp} "
                                    f"entries (one per pair), got {g_fixed.size}")
-        lbx, ubx = asv.bounds(g_fixed)
-        rt = self._realtime.solve(np.append(p_val, 0.0), x0, lbx, ubx, opts, deadline=deadline)
+        pn = np.append(p_val, 0.0)
+        rt = self._realtime.solve(pn, x0, *asv.bounds(g_fixed), opts, deadline=deadline)
+        runs = [rt]
+        for _ in range(int(opts.rebranch_rounds)):
+            if not rt.converged or (deadline is not None and time.perf_counter() > deadline):
+                break
+            flipped = asv.rebranch(rt.x, rt.lam_x, g_fixed, self.active_set_options)
+            if flipped is None:
+                break
+            cand = self._realtime.solve(pn, rt.x, *asv.bounds(flipped), opts, deadline=deadline)
+            runs.append(cand)
+            if not (cand.converged and cand.objective < rt.objective - 1e-9 * max(
+                    1.0, abs(rt.objective))):
+                break
+            rt, g_fixed = cand, flipped
         n_z = self.relaxed.n_z
         z = rt.x[:n_z]
         w = self.canonical.w_of_z(z)
@@ -460,10 +473,14 @@ class MPCCSolver:
         ok = (rt.converged and violation <= self.feas_tol and comp <= self.residual_tol
               and np.isfinite(rt.objective))
         stats = rt.stats()
+        for key in ("eval_s", "qp_s", "qp_iterations", "backtracks", "iterations"):
+            stats[key] = sum(getattr(r, key) for r in runs)
+        stats["rebranch_rounds"] = len(runs) - 1
+        iterations = stats["iterations"]
         stats["total_s"] = time.perf_counter() - t0
         stats["overhead_s"] = max(0.0, stats["total_s"] - stats["eval_s"] - stats["qp_s"])
         return MPCCResult(
-            w, rt.objective, "solved" if ok else "not_converged", bool(ok), rt.iterations,
+            w, rt.objective, "solved" if ok else "not_converged", bool(ok), iterations,
             stats["total_s"], comp, violation, "realtime", opts.qp_solver,
             polished=True, x=rt.x, lam_x=rt.lam_x, lam_g=rt.lam_g, z=z, nlp_status=rt.status,
             solution=Solution(rt.x, rt.lam_x, rt.lam_g).truncate(m.n_w, m.n_g),

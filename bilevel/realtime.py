@@ -56,6 +56,10 @@ class RealTimeOptions:
     line_search: halve steps whose violation exceeds the cap (False: full steps, unchecked).
     max_backtracks: halvings of the step before a call gives up (>= 0).
     qp_tol: absolute tolerance of the QP solver (> 0).
+    rebranch_rounds: after a converged branch, this many times at most: flip the biactive
+        pairs whose fixed side's multiplier says it wants to grow (`ActiveSetSolver.rebranch`)
+        and iterate on the new branch from the answer (up to max_iter again); a round's answer
+        is kept if it converges with a lower objective (>= 0).
     """
 
     max_iter: int = 5
@@ -66,6 +70,7 @@ class RealTimeOptions:
     line_search: bool = True
     max_backtracks: int = 8
     qp_tol: float = 1e-9
+    rebranch_rounds: int = 0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -78,9 +83,10 @@ class RealTimeOptions:
                 raise OptionError(f"RealTimeOptions.{f.name} = {v!r} must be a number")
         if int(self.max_iter) != self.max_iter or self.max_iter < 1:
             raise OptionError(f"RealTimeOptions.max_iter = {self.max_iter!r} (an integer >= 1)")
-        if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
-            raise OptionError(
-                f"RealTimeOptions.max_backtracks = {self.max_backtracks!r} (an integer >= 0)")
+        for name in ("max_backtracks", "rebranch_rounds"):
+            v = getattr(self, name)
+            if int(v) != v or v < 0:
+                raise OptionError(f"RealTimeOptions.{name} = {v!r} (an integer >= 0)")
         for name in ("tol", "dual_tol", "qp_tol"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):

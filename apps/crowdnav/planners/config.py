@@ -80,8 +80,9 @@ class PlannerConfig:
     """Scaled dual residual of a converged real-time answer (its primal residual must be within
     ``tol``): the level IPOPT accepts here as "acceptable" (``100 * tol``)."""
     active_set_rounds: int = 0
-    """Re-branching rounds after the first active-set solve (each ~10 IPOPT iterations; on 20
-    recorded doorway states 0 rounds: median 37 ms, 1 round: 60 ms, same success)."""
+    """Re-branching rounds after the first branch solve, in the active-set and the real-time
+    modes (`bilevel.ActiveSetSolver.rebranch`; an IPOPT round costs ~10 iterations: on 20
+    recorded doorway states 0 rounds gave median 37 ms, 1 round 60 ms, same success)."""
     strategy: str = "penalty"
     backend: str = "ipopt"
     sigma: tuple[float, ...] = (1e-3,)

@@ -141,7 +141,8 @@ class MPCCNLP:
                        ) -> SolveOutcome:
         """Real-time iterations on the warm start's branch (`bilevel.MPCCSolver.solve_realtime`)."""
         opts = bl.RealTimeOptions(max_iter=self.cfg.realtime_iterations, tol=self.cfg.tol,
-                                  dual_tol=self.cfg.realtime_dual_tol)
+                                  dual_tol=self.cfg.realtime_dual_tol,
+                                  rebranch_rounds=self.cfg.active_set_rounds)
         r = self.solver.solve_realtime(p, w0, options=opts, deadline=deadline)
         out = _outcome(r, w0)
         out.stats = r.stats
