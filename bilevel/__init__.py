@@ -43,6 +43,7 @@ from .errors import (
     QualificationWarning,
     UnknownStrategyError,
 )
+from .fast_eval import BufferedFunction
 from .homotopy import HomotopyRun, HomotopyStep
 from .kernels import KernelRows
 from .kkt import KKTSystem, derive_kkt
@@ -99,6 +100,7 @@ __all__ = [
     "BilevelProblem",
     "BilevelResult",
     "BilevelSolver",
+    "BufferedFunction",
     "CanonicalMPCC",
     "Canonicalize",
     "Certificate",

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import DeclarationError, MPCCFormatError
+from .fast_eval import BufferedFunction
 from .kernels import KernelRows, check_kernel_rows
 from .stages import StageMap, check_stage_map
 from .symbols import (
@@ -190,10 +191,15 @@ class MPCC:
             ["f", "g", "G", "H"],
         )
 
+    @cached_property
+    def _buffered(self) -> BufferedFunction:
+        return BufferedFunction(ca.Function(
+            casadi_name(self.name, "eval_dense"), [self.w, self.p],
+            [ca.densify(e) for e in (self.f, self.g, self.G, self.H)]))
+
     def evaluate(self, w: np.ndarray, p: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        p = self.p0 if p is None else np.asarray(p, dtype=float)
-        out = self.functions(np.asarray(w, dtype=float), p)
-        f, g, G, H = (np.array(v, dtype=float).ravel() for v in out)
+        p = self.p0 if p is None else np.asarray(p, dtype=float).ravel()
+        f, g, G, H = (v.copy() for v in self._buffered(np.asarray(w, dtype=float).ravel(), p))
         return {"f": f[0] if f.size else 0.0, "g": g, "G": G, "H": H}
 
     def index_of(self, expr: ca.SX) -> np.ndarray:

@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import DeclarationError, OptionError
+from .fast_eval import BufferedFunction
 from .kernels import structured_derivatives
 from .reformulations.base import RelaxedNLP
 from .symbols import casadi_name
@@ -135,26 +136,6 @@ class RealTimeResult:
         }
 
 
-class _Buffered:
-    """A CasADi function evaluated into preallocated numpy arrays (no per-call conversion)."""
-
-    def __init__(self, fun: ca.Function):
-        self.fun = fun
-        self.args = [np.zeros(fun.nnz_in(i)) for i in range(fun.n_in())]
-        self.res = [np.zeros(fun.nnz_out(i)) for i in range(fun.n_out())]
-        self._buf, self._trigger = fun.buffer()
-        for i, a in enumerate(self.args):
-            self._buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self._buf.set_res(i, memoryview(r))
-
-    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
-        for dst, src in zip(self.args, args, strict=True):
-            dst[:] = src
-        self._trigger()
-        return self.res
-
-
 def _csc(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
     return (np.array(sparsity.row(), dtype=np.int64), np.array(sparsity.colind(), dtype=np.int64),
             (sparsity.size1(), sparsity.size2()))
@@ -209,8 +190,8 @@ class RealTimeSolver:
                            [F, GF, g_val, _nonzeros(J_eq), _nonzeros(J_in), _nonzeros(HF),
                             _nonzeros(J)])
         merit = ca.Function(casadi_name(name, "merit"), [X, P], [F, g_only])
-        self._data = _Buffered(data)
-        self._merit = _Buffered(merit)
+        self._data = BufferedFunction(data)
+        self._merit = BufferedFunction(merit)
         self._Jrow, self._Jcolind, _ = _csc(self._J_sp)
         self._Jcol = np.repeat(np.arange(n_x), np.diff(self._Jcolind))
         self._qp: Any = None

@@ -305,7 +305,8 @@ class MPCModel:
         # outputs (the half-planes at the current states)
         lv = ca.vertcat(*lifted_vars)
         self._state_index = prob.index_of(lv)
-        self._state_fun = ca.Function("lift_states", [w, P], [ca.vertcat(*lifted_exprs)])
+        self._state_fun = bl.BufferedFunction(ca.Function(
+            "lift_states", [w, P], [ca.densify(ca.vertcat(*lifted_exprs))]))
         # per step t: the kernel blocks of that step (names end in "_t{t}"), so a rollout
         # evaluates each step's half-planes once instead of all of them at every step
         self._kernel_steps: dict[int | None, tuple[np.ndarray, ca.Function]] = {}
@@ -313,21 +314,27 @@ class MPCModel:
             blocks = [kb for kb in prob.kernels if t is None or kb.name.endswith(f"_t{t}")]
             idx = np.concatenate([kb.outputs for kb in blocks]) if blocks else np.zeros(0, int)
             expr = [kb.values() for kb in blocks]
-            self._kernel_steps[t] = (idx, ca.Function(
-                f"lift_kernels_{t}", [w, P], [ca.vertcat(*expr) if expr else ca.SX(0, 1)]))
+            self._kernel_steps[t] = (idx, bl.BufferedFunction(ca.Function(
+                f"lift_kernels_{t}", [w, P],
+                [ca.densify(ca.vertcat(*expr)) if expr else ca.SX(0, 1)])))
         human_pos = ca.horzcat(*[ca.horzcat(*pos[j]) for j in range(N)]) if N else ca.SX(2, 0)
         self.outputs = ca.Function(
             "outputs", [w, P],
             [ca.reshape(u, 2, T),
              ca.vertcat(ca.horzcat(*xs), ca.horzcat(*ys), ca.horzcat(*ths)), human_pos],
         )
+        self._outputs = bl.BufferedFunction(ca.Function(
+            "outputs_dense", [w, P], [ca.densify(e) for e in self.outputs.call([w, P])]))
         # the rows (n, rho) of each lower level from its parameters (warm start, certificate)
         self._ll_params = {
-            t: ca.Function(f"ll_params_{t}", [w, P], [ca.horzcat(*[h.parameters for h in hs])]
-                           if hs else [ca.SX(0, 0)])
+            t: bl.BufferedFunction(ca.Function(
+                f"ll_params_{t}", [w, P],
+                [ca.densify(ca.horzcat(*[h.parameters for h in hs]))] if hs else [ca.SX(0, 0)]))
             for t, hs in [(None, prob.lower_levels)]
             + [(t, [row[t] for row in self.handles]) for t in range(T)]
         }
+        self._ll_shape = {t: (f.fun.size1_out(0), f.fun.size2_out(0))
+                          for t, f in self._ll_params.items()}
 
     def fill_lifted(self, w: np.ndarray, p: np.ndarray, passes: int = 1,
                     step: int | None = None) -> np.ndarray:
@@ -336,26 +343,27 @@ class MPCModel:
         chain), then the half-plane kernels at those states: all of them (``step=None``) or
         step ``step``'s (none for a step without kernels, e.g. 0 or T). Returns w."""
         for _ in range(passes):
-            w[self._state_index] = np.array(self._state_fun(w, p)).ravel()
+            w[self._state_index] = self._state_fun(w, p)[0]
         idx, fun = self._kernel_steps.get(step, (np.zeros(0, int), None))
         if idx.size:
-            w[idx] = np.array(fun(w, p)).ravel()
+            w[idx] = fun(w, p)[0]
         return w
 
     def lower_level_parameters(self, w: np.ndarray, p: np.ndarray,
                                step: int | None = None) -> np.ndarray:
         """(n_p, n) parameters at (w, p) of every instance in handle order, or of step
         ``step``'s instances (human order)."""
-        return np.array(self._ll_params[step](w, p))
+        return self._ll_params[step](w, p)[0].reshape(self._ll_shape[step], order="F").copy()
 
     def unpack(self, w: np.ndarray, p: np.ndarray):
         """controls (T, 2), robot states (T+1, 3), human positions (N, T+1, 2)."""
-        U, X, H = self.outputs(w, p)
+        U, X, H = self._outputs(w, p)
         T = self.key.horizon
         N = self.key.n_orca + self.key.n_cv
-        U = np.array(U).T
-        X = np.array(X).T
-        H = np.array(H).reshape(2, N, T + 1).transpose(1, 2, 0) if N else np.zeros((0, T + 1, 2))
+        U = U.reshape(2, T, order="F").T.copy()
+        X = X.reshape(3, T + 1, order="F").T.copy()
+        H = (H.reshape(2, N * (T + 1), order="F").reshape(2, N, T + 1).transpose(1, 2, 0).copy()
+             if N else np.zeros((0, T + 1, 2)))
         return U, X, H
 
 
@@ -368,4 +376,4 @@ def rows_function(ll: bl.ConvexLowerLevel, n_linear: int) -> ca.Function:
     normals = -ca.substitute(J[:, 0:2], ll.y, zero)
     rho = ca.substitute(g, ll.y, zero)
     agent = -ca.substitute(J[:, 2], ll.y, zero)
-    return ca.Function("rows", [ll.p], [normals, rho, agent])
+    return ca.Function("rows", [ll.p], [ca.densify(normals), ca.densify(rho), ca.densify(agent)])

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+import bilevel as bl
 from crowdnav.orca import (
     RelaxedRows,
     orca_lines,
@@ -105,7 +106,7 @@ class Rollout:
         for row in model.handles:
             ll = row[0].lower_level
             if id(ll) not in self._rows:
-                self._rows[id(ll)] = rows_function(ll, self.n_lin)
+                self._rows[id(ll)] = bl.BufferedFunction(rows_function(ll, self.n_lin))
         self._ll_of = [row[0].lower_level for row in model.handles]
 
     def run(self, p: np.ndarray, scene: dict, controls: np.ndarray | None = None) -> np.ndarray:
@@ -131,9 +132,9 @@ class Rollout:
                 agent = np.zeros((No, self.n_lin), bool)
                 for j in range(No):
                     nj, rj, aj = self._rows[id(self._ll_of[j])](qs[:, j])
-                    normals[j] = np.array(nj)
-                    rho[j] = np.array(rj).ravel()
-                    agent[j] = np.array(aj).ravel() > 0.5
+                    normals[j] = nj.reshape(self.n_lin, 2, order="F")
+                    rho[j] = rj
+                    agent[j] = aj > 0.5
                 rows = RelaxedRows(normals, rho, agent, np.ones_like(agent))
                 pref = qs[0:2, :].T  # the "orca_rows" model: p = [v_pref, rows, v_max]
                 sol = solve_relaxed_rows(rows, pref, np.asarray(scene["speeds"], float),
