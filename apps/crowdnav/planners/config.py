@@ -11,6 +11,7 @@ BACKENDS = ("ipopt", "sqpmethod", "fatrop")
 STRATEGIES = ("scholtes", "direct", "penalty", "fischer_burmeister")
 FORCE = (None, "failure", "timeout")
 SOLVE_MODES = ("mpcc", "active_set", "realtime")
+MISSING_PRIVILEGED = ("error", "estimate")
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,10 @@ class PlannerConfig:
     """"orca": relaxed-ORCA lower levels (SICNav); "cvmm": constant velocity (MPC-CVMM)."""
     privileged: bool = True
     """SICNav-p: true human goals and speeds (passed in); False: SICNav-np estimates."""
+    missing_privileged: str = "error"
+    """SICNav-p called without the human goals or preferred speeds: "error" raises a
+    ValueError naming what is missing; "estimate" uses SICNav-np's estimates for what is missing
+    (goals ``p + goal_lookahead * v``, speed ``assumed_speed``)."""
     goal_lookahead: float = 2.0
     """SICNav-np goal estimate p + goal_lookahead * v (s); the original's 2 s (3 s before)."""
     assumed_speed: float = 0.5
@@ -115,47 +120,51 @@ class PlannerConfig:
     nlp_options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        def bad(name: str) -> ValueError:
-            return ValueError(f"PlannerConfig.{name} is invalid: {getattr(self, name)!r}")
+        def bad(name: str, expected: str) -> ValueError:
+            return ValueError(f"PlannerConfig.{name} must be {expected}, got "
+                              f"{getattr(self, name)!r}")
+
+        def number(v) -> bool:  # a real number, not a bool (True would read as 1)
+            return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
         for name in ("dt", "q_position", "beta", "carrot_speed", "tol", "certify_tol", "comp_tol",
                      "orca_time_horizon", "orca_time_horizon_obst", "robot_orca_time_horizon",
                      "assumed_speed", "goal_lookahead", "slack_penalty", "realtime_dual_tol"):
-            v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                raise bad(name)
+            if not (number(getattr(self, name)) and getattr(self, name) > 0):
+                raise bad(name, "a finite number > 0")
         for name in ("r_v", "r_w", "human_margin", "obstacle_margin", "penalty_linear",
                      "penalty_quadratic", "orca_radius_padding"):
+            if not (number(getattr(self, name)) and getattr(self, name) >= 0):
+                raise bad(name, "a finite number >= 0")
+        for name, low in (("horizon", 1), ("max_iter", 1), ("realtime_iterations", 1),
+                          ("active_set_rounds", 0)):
             v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-                raise bad(name)
-        if not isinstance(self.horizon, int) or self.horizon < 1:
-            raise bad("horizon")
-        if not isinstance(self.max_iter, int) or self.max_iter < 1:
-            raise bad("max_iter")
-        if self.predictions not in PREDICTIONS:
-            raise bad("predictions")
-        if self.human_pref_rule not in HUMAN_PREF_RULES:
-            raise bad("human_pref_rule")
-        if self.solve_mode not in SOLVE_MODES:
-            raise bad("solve_mode")
-        for name in ("active_set_rounds", "realtime_iterations"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name[0] == "r" else 0):
-                raise bad(name)
-        if self.backend not in BACKENDS:
-            raise bad("backend")
-        if self.strategy not in STRATEGIES:
-            raise bad("strategy")
-        if self.force not in FORCE:
-            raise bad("force")
-        if not self.sigma or any((not math.isfinite(s)) or s < 0 for s in self.sigma):
-            raise bad("sigma")
-        if self.time_budget is not None and not self.time_budget > 0:
-            raise bad("time_budget")
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise bad(name, f"an integer >= {low}")
         k = self.interactive_neighbours
-        if k is not None and (not isinstance(k, int) or k < 0):
-            raise bad("interactive_neighbours")
+        if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 0):
+            raise bad("interactive_neighbours", "None or an integer >= 0")
+        for name in ("privileged", "fallback_solve", "obstacle_range_cutoff", "side_slacks",
+                     "compile", "certify"):
+            if not isinstance(getattr(self, name), bool):
+                raise bad(name, "True or False")
+        for name, choices in (("predictions", PREDICTIONS), ("human_pref_rule", HUMAN_PREF_RULES),
+                              ("solve_mode", SOLVE_MODES), ("backend", BACKENDS),
+                              ("strategy", STRATEGIES), ("force", FORCE),
+                              ("missing_privileged", MISSING_PRIVILEGED)):
+            if getattr(self, name) not in choices:
+                raise bad(name, f"one of {choices}")
+        if not (isinstance(self.sigma, tuple | list) and self.sigma
+                and all(number(s) and s >= 0 for s in self.sigma)):
+            raise bad("sigma", "a non-empty tuple of finite numbers >= 0")
+        object.__setattr__(self, "sigma", tuple(self.sigma))  # hashable: a cache key
+        if self.time_budget is not None and not (number(self.time_budget)
+                                                 and self.time_budget > 0):
+            raise bad("time_budget", "None or a finite number of seconds > 0")
+        if self.cache_dir is not None and not isinstance(self.cache_dir, str):
+            raise bad("cache_dir", "None or a path string")
+        if not isinstance(self.nlp_options, dict):
+            raise bad("nlp_options", "a dict of CasADi nlpsol options")
 
     def with_(self, **changes) -> PlannerConfig:
         return replace(self, **changes)

@@ -8,8 +8,12 @@ relaxed MPCC from the better of the two, and walk the fallback cascade::
     solver plan (converged, feasible, certified, not worse than the warm start, in budget)
     -> ORCA warm-start plan -> shifted previous plan -> brake within the deceleration limit
 
-The returned command is always finite and inside the input and rate limits; `PlanResult.branch`
-says which branch produced it.
+where a fallback plan is used only if it keeps its clearance to the predicted humans and the
+walls (`warm_start.keeps_clearance`). The returned command is always finite and inside the
+input and rate limits; `PlanResult.branch` says which branch produced it. The first fallback of
+an episode, and the first call whose time budget cut the solve short, are logged as warnings
+(`logging`, not `warnings`: a warnings filter set to "error" would turn them into exceptions
+inside the control loop, where the planner must still return a command).
 """
 
 from __future__ import annotations
@@ -29,11 +33,20 @@ from .config import CONFIGURATIONS, PRESETS, PlannerConfig
 from .model import MPCModel, StructureKey, config_constants
 from .scene import carrot_on_route, find_doorway, human_targets, route
 from .solver import MPCCNLP, SolveOutcome
-from .warm_start import Rollout, certify
+from .warm_start import Rollout, certify, keeps_clearance
 
 log = logging.getLogger(__name__)
 
 BRANCHES = ("solver", "warm_start", "shifted", "brake")
+
+STATIC_SPEED = 1e-3
+"""A human whose preferred (and so maximum) speed is at most this (m/s) is predicted standing
+still (a constant-velocity human at zero velocity): its relaxed-ORCA lower level with a speed
+disc of radius ~0 has no KKT point whenever one of its rows binds."""
+
+DEADLINE_STATUSES = ("User_Requested_Stop", "Maximum_WallTime_Exceeded", "deadline")
+"""Solver statuses of a solve stopped by the time budget (IPOPT's stop callback or its own wall
+time limit, the real-time iterations' deadline)."""
 
 
 @dataclass
@@ -102,7 +115,8 @@ class SICNavPlanner:
 
     SICNav-p needs the human goals and preferred speeds (``info["human_goals"]``,
     ``info["human_preferred_speeds"]`` from the simulator, or the ``human_goals`` /
-    ``human_speeds`` arguments of :meth:`plan`); SICNav-np and MPC-CVMM need neither.
+    ``human_speeds`` arguments of :meth:`plan`): without them it raises a ValueError, unless
+    ``missing_privileged="estimate"``. SICNav-np and MPC-CVMM need neither.
     """
 
     def __init__(self, config: PlannerConfig | str | None = None,
@@ -131,6 +145,7 @@ class SICNavPlanner:
         self._prev_controls: np.ndarray | None = None
         self._prev_key: StructureKey | None = None
         self.last: PlanResult | None = None
+        self._warned: set[str] = set()  # the warnings given this episode (once each)
 
     def __call__(self, obs, info: dict | None = None) -> np.ndarray:
         info = info or {}
@@ -138,28 +153,58 @@ class SICNavPlanner:
         return res.command
 
     # --- scene -------------------------------------------------------------------------------
+    def _privileged(self, n: int, goals, speeds):
+        """The human goals (n, 2) and preferred speeds (n,) SICNav-p plans with, checked; None
+        for what the planner does not use or (``missing_privileged="estimate"``) estimates."""
+        cfg = self.config
+        if not (cfg.privileged and cfg.predictions == "orca" and n > 0
+                and cfg.interactive_neighbours != 0):
+            return None, None
+        missing = [name for name, v in (("human goals (info['human_goals'])", goals),
+                                        ("preferred speeds (info['human_preferred_speeds'])",
+                                         speeds)) if v is None]
+        if missing and cfg.missing_privileged == "error":
+            raise ValueError(
+                f"sicnav-p (privileged=True) needs the humans' goals and preferred speeds; "
+                f"missing: {' and '.join(missing)}. Call planner(obs, info) with the simulator's "
+                f"info, or plan(obs, human_goals, human_speeds); or set "
+                f"missing_privileged='estimate' to estimate them as SICNav-np does")
+        if goals is not None:
+            g = np.asarray(goals, float)
+            if g.shape not in ((n, 2), (2 * n,)) or not np.all(np.isfinite(g)):
+                raise ValueError(f"human_goals must be {n} finite (x, y) points, one per human, "
+                                 f"got {goals!r}")
+            goals = g.reshape(n, 2)
+        if speeds is not None:
+            v = np.asarray(speeds, float)
+            if v.shape not in ((n,), (n, 1)) or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ValueError(f"human_speeds (preferred speeds) must be {n} finite numbers "
+                                 f">= 0, one per human, got {speeds!r}")
+            speeds = v.reshape(n)
+        return goals, speeds
+
     def _scene(self, o: Observation, goals, speeds):
         cfg, lim = self.config, self.limits
         N = o.n_humans
         hp, hv = o.human_positions.reshape(N, 2), o.human_velocities.reshape(N, 2)
         door = find_doorway(o.obstacles)
+        targets = hp + cfg.goal_lookahead * hv if goals is None else human_targets(hp, goals,
+                                                                                  door)
+        spd = np.full(N, cfg.assumed_speed) if speeds is None else speeds
+        static = spd <= STATIC_SPEED
+        if static.any():  # standing humans: constant (zero) velocity
+            hv = np.where(static[:, None], 0.0, hv)
+        movers = [j for j in range(N) if not static[j]]
         if cfg.predictions == "cvmm":
             orca = []
-        elif cfg.interactive_neighbours is not None and cfg.interactive_neighbours < N:
-            d = np.linalg.norm(hp - o.robot_position[None], axis=1)
-            orca = sorted(np.argsort(d, kind="stable")[: cfg.interactive_neighbours].tolist())
+        elif cfg.interactive_neighbours is not None and cfg.interactive_neighbours < len(movers):
+            d = np.linalg.norm(hp[movers] - o.robot_position[None], axis=1)
+            near = np.argsort(d, kind="stable")[: cfg.interactive_neighbours]
+            orca = sorted(movers[i] for i in near)
         else:
-            orca = list(range(N))
+            orca = movers
         cv = [j for j in range(N) if j not in orca]
         order = orca + cv
-        if cfg.privileged and goals is not None:
-            g = np.asarray(goals, float).reshape(N, 2)
-            targets = human_targets(hp, g, door)
-            spd = (np.full(N, cfg.assumed_speed) if speeds is None
-                   else np.asarray(speeds, float).reshape(N))
-        else:
-            targets = hp + cfg.goal_lookahead * hv
-            spd = np.full(N, cfg.assumed_speed)
         reach = cfg.carrot_speed * cfg.horizon * cfg.dt
         goal_pt = carrot_on_route(o.robot_position, route(o.robot_position, o.robot_goal, door),
                                   reach)
@@ -184,18 +229,38 @@ class SICNavPlanner:
         t_start = time.perf_counter()
         cfg, lim = self.config, self.limits
         o = obs if isinstance(obs, Observation) else Observation.from_dict(obs)
+        goals, speeds = self._privileged(o.n_humans, human_goals, human_speeds)  # the caller's
         v_prev = float(o.robot_command[0])
         try:
-            key, robot_state, scene = self._scene(o, human_goals, human_speeds)
+            key, robot_state, scene = self._scene(o, goals, speeds)
             b = _built(key, cfg, lim)
             res = self._plan_built(b, o, key, robot_state, scene, t_start)
         except Exception as exc:  # the last resort: never leave the caller without a command
             log.exception("planner failed; braking")
             res = self._brake_result(o, f"error: {exc}")
+            res.info["reason"] = f"error: {type(exc).__name__}"
         res.command = self._safe(res.command, v_prev)
         res.total_time_s = time.perf_counter() - t_start
+        self._report(o, res)
         self.last = res
         return res
+
+    def _report(self, o: Observation, res: PlanResult) -> None:
+        """Warn once per episode that the planner runs on its fallback, and that the time
+        budget cut a solve short (`reset` re-arms both)."""
+        cfg = self.config
+        if res.branch != "solver" and "fallback" not in self._warned:
+            self._warned.add("fallback")
+            reason = res.info.get("reason") or f"the solve was not accepted ({res.status})"
+            log.warning("SICNav planner at t = %.2f s runs on its fallback %r: %s; "
+                        "PlanResult.branch tells each call's branch (warned once per episode)",
+                        o.time, res.branch, reason)
+        if res.info.get("budget_hit") and "budget" not in self._warned:
+            self._warned.add("budget")
+            log.warning("SICNav planner at t = %.2f s: time_budget = %g s is below the solve "
+                        "time this call needed (%s after %.1f ms of solving); its answer is not "
+                        "used (warned once per episode)", o.time, cfg.time_budget,
+                        res.status or "not started", 1e3 * res.solve_time_s)
 
     def _plan_built(self, b: _Built, o, key, robot_state, scene, t_start) -> PlanResult:
         cfg = self.config
@@ -228,25 +293,33 @@ class SICNavPlanner:
                 out.status, out.success = "forced_timeout", False
         solve_time = time.perf_counter() - t_solve
         late = deadline is not None and time.perf_counter() > deadline
+        budget_hit = late or any(s in out.status for s in DEADLINE_STATUSES)
         cert_dev = None
         accepted = out.success and not late and out.objective <= start[2] + 1e-6 * (
             1.0 + abs(start[2]))
         if accepted and cfg.certify:
             cert_dev = certify(m, out.w, p, scene)
             accepted = cert_dev <= cfg.certify_tol
+        branch, w_use, UXH, unclear = None, None, None, []
         if accepted:
             branch, w_use = "solver", out.w
-        else:
-            branch, w_use = None, None
+            UXH = m.unpack(w_use, p)
+        else:  # the feasible fallback plans in cascade order, if they keep their clearance
             for c in sorted(feasible, key=lambda c: BRANCHES.index(c[0])):
-                branch, w_use = c[0], c[1]
-                break
+                U, X, H = m.unpack(c[1], p)
+                if keeps_clearance(U, X, H, scene["human_r"], scene["segments"],
+                                   key.robot_radius, self.limits, cfg):
+                    branch, w_use, UXH = c[0], c[1], (U, X, H)
+                    break
+                unclear.append(c[0])
         if w_use is None:
-            res = self._brake_result(o, "no feasible plan")
-            res.status, res.iterations, res.solve_time_s = out.status, out.iterations, solve_time
-            self._prev_controls = None
+            why = (f"{' and '.join(unclear)} plan would lose clearance" if unclear
+                   else "no feasible plan")
+            res = self._brake_result(o, out.status)
+            res.info.update(reason=why, late=late, budget_hit=budget_hit, unclear=unclear)
+            res.iterations, res.solve_time_s = out.iterations, solve_time
             return res
-        U, X, H = m.unpack(w_use, p)
+        U, X, H = UXH
         preds = np.zeros((o.n_humans, key.horizon, 2))
         preds[scene["order"]] = H[:, 1:]
         self._prev_controls, self._prev_key = U.copy(), key
@@ -256,16 +329,18 @@ class SICNavPlanner:
             certificate=cert_dev, certified=None if cert_dev is None else bool(
                 cert_dev <= cfg.certify_tol), status=out.status, iterations=out.iterations,
             objective=out.objective, warm_objective=start[2],
-            info={"start": start[0], "late": late, "structure": key.digest(),
-                  "build_time_s": b.build_time_s, "instance": (b, p, start[1]),
-                  "solve_stats": out.stats or {},
+            info={"start": start[0], "late": late, "budget_hit": budget_hit,
+                  "deadline": deadline, "call_start": t_start, "unclear": unclear,
+                  "structure": key.digest(), "build_time_s": b.build_time_s,
+                  "instance": (b, p, start[1]), "solve_stats": out.stats or {},
                   "w": w_use, "scene": scene},
         )
         return res
 
     def _solve(self, nlp, p: np.ndarray, w0: np.ndarray, deadline: float | None):
         """The configured solve order: "mpcc" tries the penalty MPCC, then (if it fails) the
-        active-set solve; "active_set" the other way round. Stops at the deadline."""
+        active-set solve; "active_set" the other way round. Every solve gets the call's
+        deadline (it stops there, `MPCCNLP`); none starts past it."""
         cfg = self.config
         tries = {"mpcc": ["mpcc", "active_set"], "active_set": ["active_set", "mpcc"],
                  "realtime": ["realtime", "active_set", "mpcc"]}[cfg.solve_mode]
@@ -277,7 +352,10 @@ class SICNavPlanner:
             tries = tries[:2]  # the penalty MPCC is too slow for a real-time fallback
         out, iters = None, 0
         for kind in tries:
-            if out is not None and deadline is not None and time.perf_counter() > deadline:
+            if deadline is not None and time.perf_counter() > deadline:
+                if out is None:  # the warm start used the whole budget: no solve at all
+                    out = SolveOutcome(w0, False, "deadline: not started", 0, math.inf,
+                                       math.inf, math.inf, 0.0)
                 break
             if kind == "mpcc":
                 out = nlp.solve(p, w0, deadline)

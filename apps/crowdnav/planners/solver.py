@@ -14,6 +14,7 @@ SICNav implementation's approach.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from dataclasses import dataclass
@@ -82,9 +83,8 @@ def backend_options(cfg: PlannerConfig) -> dict[str, Any]:
     if cfg.backend == "ipopt":
         opts = {**FAST_IPOPT, **_ipopt_options(cfg)}
         if cfg.time_budget is not None:
-            # IPOPT stops itself at the budget (options are fixed at build time, so each solve
-            # gets the whole budget; the second solve only starts before the deadline: a call
-            # takes at most about twice the budget, and a late answer is not used)
+            # a backstop only: options are fixed at build time, so this bounds one IPOPT solve
+            # by the whole budget; `DeadlineStop` stops it at the call's deadline
             opts["ipopt.max_wall_time"] = float(cfg.time_budget)
     elif cfg.backend == "sqpmethod":
         opts = {"max_iter": cfg.max_iter, "tol_pr": cfg.tol, "tol_du": cfg.tol,
@@ -94,13 +94,61 @@ def backend_options(cfg: PlannerConfig) -> dict[str, Any]:
     return {**opts, **cfg.nlp_options}
 
 
+class DeadlineStop(ca.Callback):
+    """An nlpsol ``iteration_callback`` that stops the solve (IPOPT: User_Requested_Stop) at
+    the first iteration past `deadline` (a `time.perf_counter()` value; None: never). Its
+    inputs are declared empty, so CasADi checks no sizes and one instance serves every nlpsol
+    the library builds (relaxed, branch) and passes it no iterate (about 1 us per iteration)."""
+
+    def __init__(self):
+        ca.Callback.__init__(self)
+        self.deadline: float | None = None
+        self.stops = 0
+        self.construct("deadline_stop", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        stop = self.deadline is not None and time.perf_counter() > self.deadline
+        self.stops += stop
+        return [int(stop)]
+
+    @contextlib.contextmanager
+    def until(self, deadline: float | None):
+        """Stop solves at `deadline` inside the block."""
+        self.deadline = deadline
+        try:
+            yield
+        finally:
+            self.deadline = None
+
+
+STOPPABLE_BACKENDS = ("ipopt", "sqpmethod")
+"""Backends whose solves `DeadlineStop` can end mid-solve (fatrop: only between solves)."""
+
+
 class MPCCNLP:
     """The planner's configuration of `bilevel.MPCCSolver` for one model (built once).
 
     Penalty MPCC (``cfg.strategy``) with side slacks on IPOPT, one IPOPT instance for every
     relaxation value of ``cfg.sigma`` (tried in order, stopping at the first acceptable answer:
     violation <= 1e-5 and natural residual <= ``cfg.comp_tol``), ORCA half-plane kernels
-    compiled to C; the active-set solve on the same NLP at ``cfg.sigma[-1]``.
+    compiled to C; the active-set solve on the same NLP at ``cfg.sigma[-1]``. With a time
+    budget every solve stops at the deadline it is given (`DeadlineStop`; the real-time
+    iterations check it themselves).
     """
 
     def __init__(self, model: MPCModel, cfg: PlannerConfig):
@@ -108,9 +156,13 @@ class MPCCNLP:
         self.model, self.cfg = model, cfg
         self.mpcc = model.problem.to_mpcc()
         cache = Path(cfg.cache_dir) if cfg.cache_dir else default_cache_dir()
+        options = backend_options(cfg)
+        self.stop = DeadlineStop()
+        if cfg.time_budget is not None and cfg.backend in STOPPABLE_BACKENDS:
+            options["iteration_callback"] = self.stop
         self.solver = bl.MPCCSolver(
             self.mpcc, cfg.strategy, cfg.backend,
-            {"polish": False, "schedule_values": tuple(cfg.sigma)}, backend_options(cfg),
+            {"polish": False, "schedule_values": tuple(cfg.sigma)}, options,
             feas_tol=ACCEPT_VIOLATION, residual_tol=cfg.comp_tol, ipopt_profile="default",
             compile_kernels=cfg.compile, kernel_cache=str(cache), side_slacks=cfg.side_slacks,
             stop_rule="acceptable", active_set_nlp="relaxed",
@@ -134,8 +186,9 @@ class MPCCNLP:
                          deadline: float | None = None) -> SolveOutcome:
         """The MPCC on the branch of the warm start's lower-level active sets, re-branched
         ``rounds`` times (`bilevel.MPCCSolver.solve_active_set`)."""
-        return _outcome(self.solver.solve_active_set(p, w0, rounds=rounds, deadline=deadline),
-                        w0)
+        with self.stop.until(deadline):
+            r = self.solver.solve_active_set(p, w0, rounds=rounds, deadline=deadline)
+        return _outcome(r, w0)
 
     def solve_realtime(self, p: np.ndarray, w0: np.ndarray, deadline: float | None = None
                        ) -> SolveOutcome:
@@ -150,7 +203,9 @@ class MPCCNLP:
     def solve(self, p: np.ndarray, w0: np.ndarray, deadline: float | None = None
               ) -> SolveOutcome:
         """The penalty MPCC from w0 (`bilevel.MPCCSolver.solve`)."""
-        return _outcome(self.solver.solve(p, w0, deadline=deadline), w0)
+        with self.stop.until(deadline):
+            r = self.solver.solve(p, w0, deadline=deadline)
+        return _outcome(r, w0)
 
 
 ACCEPT_VIOLATION = 1e-5

@@ -180,11 +180,56 @@ def fill_slacks(m: MPCModel, w: np.ndarray, p: np.ndarray) -> None:
     segs = m.layout.segments(p)
     clear = key.robot_radius + cfg.obstacle_margin
     for t in range(1, T + 1):
+        d = segment_distances(X[t, :2], segs)
         for i in range(S):
-            a, b = segs[i]
-            e = b - a
-            lam = min(max(float(np.dot(X[t, :2] - a, e)) / max(float(e @ e), 1e-12), 0.0), 1.0)
-            w[next(idx)] = max(0.0, clear * clear - float(np.sum((X[t, :2] - a - lam * e) ** 2)))
+            w[next(idx)] = max(0.0, clear * clear - float(d[i]) ** 2)
+
+
+def segment_distances(point: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distances (S,) from a point to each segment (S, 2, 2), as the MPC's clearance rows
+    measure them (closest point, degenerate segments as points)."""
+    segs = np.asarray(segments, float).reshape(-1, 2, 2)
+    a, e = segs[:, 0], segs[:, 1] - segs[:, 0]
+    lam = np.clip(np.einsum("sd,sd->s", point - a, e)
+                  / np.maximum(np.einsum("sd,sd->s", e, e), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(point - a - lam[:, None] * e, axis=1)
+
+
+def keeps_clearance(U: np.ndarray, X: np.ndarray, H: np.ndarray, human_radii: np.ndarray,
+                    segments: np.ndarray, robot_radius: float, limits: UnicycleLimits,
+                    cfg) -> bool:
+    """Is a fallback plan safe to start? Its first step, and braking at the deceleration limit
+    from there (w = 0) until it stops or the horizon ends, must keep the planner's clearances
+    (``robot_radius + r_j + human_margin`` to each predicted human ``H[j, t]``,
+    ``robot_radius + obstacle_margin`` to each segment) at every step; a step that does not
+    bring the robot closer (it stands, or backs off) passes where the clearance is already lost.
+
+    U (T, 2), X (T + 1, 3) and H (N, T + 1, 2) are the plan's controls, robot states and
+    predicted human positions (`MPCModel.unpack`). Braking from the first step checks that the
+    robot will still be able to stop in time if the next call has to brake.
+    """
+    T, dt = U.shape[0], cfg.dt
+    need_h = robot_radius + np.asarray(human_radii, float) + cfg.human_margin
+    need_o = robot_radius + cfg.obstacle_margin
+    pos, theta, v = X[0, :2].copy(), float(X[0, 2]), 0.0
+    for t in range(T):
+        if t == 0:
+            theta += dt * float(U[0, 1])
+            v = float(U[0, 0])
+        else:
+            lo, hi = limits.velocity_bounds(v, dt)
+            v = min(max(0.0, lo), hi)
+        new = pos + dt * v * np.array([math.cos(theta), math.sin(theta)])
+        if t and v == 0.0:
+            return True  # stopped, and every earlier step kept its clearance
+        for before, after, need in (
+                (np.linalg.norm(H[:, t + 1] - pos, axis=1),
+                 np.linalg.norm(H[:, t + 1] - new, axis=1), need_h),
+                (segment_distances(pos, segments), segment_distances(new, segments), need_o)):
+            if np.any((after < need) & (after < before - 1e-9)):
+                return False
+        pos = new
+    return True
 
 
 def certify(m: MPCModel, w: np.ndarray, p: np.ndarray, scene: dict) -> float:
