@@ -300,22 +300,27 @@ class SICNavPlanner:
         if accepted and cfg.certify:
             cert_dev = certify(m, out.w, p, scene)
             accepted = cert_dev <= cfg.certify_tol
-        branch, w_use, UXH, unclear = None, None, None, []
+        branch, w_use, UXH, unclear, turn = None, None, None, [], 0.0
         if accepted:
             branch, w_use = "solver", out.w
             UXH = m.unpack(w_use, p)
         else:  # the feasible fallback plans in cascade order, if they keep their clearance
             for c in sorted(feasible, key=lambda c: BRANCHES.index(c[0])):
                 U, X, H = m.unpack(c[1], p)
+                # the clearance the ORCA warm-start robot plans for (its radius is r +
+                # human_margin, to humans and walls alike; the MPC's soft obstacle_margin,
+                # which the rollout does not know, froze the robot at door panels)
                 if keeps_clearance(U, X, H, scene["human_r"], scene["segments"],
-                                   key.robot_radius, self.limits, cfg):
+                                   key.robot_radius, cfg.human_margin, self.limits, cfg.dt):
                     branch, w_use, UXH = c[0], c[1], (U, X, H)
                     break
+                if not unclear:
+                    turn = float(U[0, 1])
                 unclear.append(c[0])
         if w_use is None:
             why = (f"{' and '.join(unclear)} plan would lose clearance" if unclear
                    else "no feasible plan")
-            res = self._brake_result(o, out.status)
+            res = self._brake_result(o, out.status, turn)
             res.info.update(reason=why, late=late, budget_hit=budget_hit, unclear=unclear)
             res.iterations, res.solve_time_s = out.iterations, solve_time
             return res
@@ -370,18 +375,24 @@ class SICNavPlanner:
                 break
         return out
 
-    def _brake_result(self, o: Observation, status: str) -> PlanResult:
+    def _brake_result(self, o: Observation, status: str, turn: float = 0.0) -> PlanResult:
+        """Brake; where the robot stands still after this step it turns by `turn` (rad/s, in
+        place, so the clearance is kept: towards the heading the warm start wants, from where
+        the next call may find a clear plan)."""
         cfg = self.config
         v_prev = float(o.robot_command[0])
         cmd = brake_command(v_prev, self.limits, cfg.dt)
+        if cmd[0] == 0.0 and math.isfinite(turn):
+            cmd[1] = min(max(turn, -self.limits.w_max), self.limits.w_max)
         T = cfg.horizon
         controls = np.zeros((T, 2))
         state = np.array([*o.robot_position, o.robot_heading])
         plan = np.zeros((T, 2))
         v = v_prev
         for t in range(T):
-            controls[t] = brake_command(v, self.limits, cfg.dt)
+            controls[t] = cmd if t == 0 else brake_command(v, self.limits, cfg.dt)
             v = controls[t, 0]
+            state[2] += cfg.dt * controls[t, 1]
             state = state + cfg.dt * np.array([v * math.cos(state[2]), v * math.sin(state[2]), 0])
             plan[t] = state[:2]
         preds = (o.human_positions.reshape(-1, 1, 2)

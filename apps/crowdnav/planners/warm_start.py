@@ -196,21 +196,21 @@ def segment_distances(point: np.ndarray, segments: np.ndarray) -> np.ndarray:
 
 
 def keeps_clearance(U: np.ndarray, X: np.ndarray, H: np.ndarray, human_radii: np.ndarray,
-                    segments: np.ndarray, robot_radius: float, limits: UnicycleLimits,
-                    cfg) -> bool:
+                    segments: np.ndarray, robot_radius: float, margin: float,
+                    limits: UnicycleLimits, dt: float) -> bool:
     """Is a fallback plan safe to start? Its first step, and braking at the deceleration limit
-    from there (w = 0) until it stops or the horizon ends, must keep the planner's clearances
-    (``robot_radius + r_j + human_margin`` to each predicted human ``H[j, t]``,
-    ``robot_radius + obstacle_margin`` to each segment) at every step; a step that does not
-    bring the robot closer (it stands, or backs off) passes where the clearance is already lost.
+    from there (w = 0) until it stops or the horizon ends, must keep ``robot_radius + r_j +
+    margin`` to each predicted human ``H[j, t]`` and ``robot_radius + margin`` to each segment
+    at every step; a step that does not bring the robot closer (it stands, or backs off) passes
+    where the clearance is already lost.
 
     U (T, 2), X (T + 1, 3) and H (N, T + 1, 2) are the plan's controls, robot states and
     predicted human positions (`MPCModel.unpack`). Braking from the first step checks that the
     robot will still be able to stop in time if the next call has to brake.
     """
-    T, dt = U.shape[0], cfg.dt
-    need_h = robot_radius + np.asarray(human_radii, float) + cfg.human_margin
-    need_o = robot_radius + cfg.obstacle_margin
+    T = U.shape[0]
+    need_h = robot_radius + np.asarray(human_radii, float) + margin
+    need_o = robot_radius + margin
     pos, theta, v = X[0, :2].copy(), float(X[0, 2]), 0.0
     for t in range(T):
         if t == 0:
