@@ -38,7 +38,7 @@ DEFAULT_DECELERATION = 1.5
 
 
 def _require_finite(name: str, value: float) -> None:
-    if not isinstance(value, int | float) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
 
 

@@ -8,11 +8,17 @@ import time
 
 import numpy as np
 
+from crowdnav.sim.validation import require_int
+
+from .sicnav import BRANCHES
+
 log = logging.getLogger(__name__)
 
 
 def run_episode(planner, env, scenario: int, max_steps: int | None = None, record=None):
-    """Run one episode; returns (PlanResult list, env info of the last step, terminated)."""
+    """Run one episode (at most `max_steps` steps, None: until it ends); returns (PlanResult
+    list, env info of the last step, terminated)."""
+    max_steps = require_int("max_steps", max_steps, 1, ValueError, optional=True)
     planner.reset()
     obs, info = env.reset(options={"scenario": int(scenario)})
     results = []
@@ -35,7 +41,13 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
                   episodes: int = 3, *, max_steps: int | None = 60, baseline_solves: int = 20,
                   first_scenario: int = 0, family: str = "doorway", **config) -> dict:
     """The JSON of ``crowdnav bench-planner`` (see the issue): times of whole planner calls,
-    in ``family`` test scenarios (one of `crowdnav.sim.scenarios.FAMILIES`)."""
+    in ``family`` test scenarios (one of `crowdnav.sim.scenarios.FAMILIES`). ``fallbacks``
+    counts the calls not answered by the solver (``branches`` splits them)."""
+    for name, value, low in (("humans", humans, 1), ("horizon", horizon, 1),
+                             ("episodes", episodes, 1), ("baseline_solves", baseline_solves, 0),
+                             ("first_scenario", first_scenario, 0)):
+        require_int(name, value, low, ValueError)
+    require_int("max_steps", max_steps, 1, ValueError, optional=True)
     from crowdnav.sim import CrowdNavEnv
     from crowdnav.sim.metrics import episode_metrics
 
@@ -65,8 +77,9 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
                                              if r.branch == "solver"] or [0.0])),
         "baseline_median_ms": None,
     }
-    out["branches"] = {b: int(sum(r.branch == b for r in results))
-                       for b in ("solver", "warm_start", "shifted", "brake")}
+    out["fallbacks"] = int(sum(r.branch != "solver" for r in results))
+    out["branches"] = {b: int(sum(r.branch == b for r in results)) for b in BRANCHES}
+    out["budget_hits"] = int(sum(bool(r.info.get("budget_hit")) for r in results))
     out["solve_median_ms"] = float(np.median([r.solve_time_s for r in results]) * 1e3)
     # which solve produced each answer ("realtime", "active_set", "mpcc"; the last one tried)
     kinds = [r.status.split(":")[0] for r in results if ":" in r.status]

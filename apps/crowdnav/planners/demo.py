@@ -21,6 +21,13 @@ def run_demo(out_dir: str | Path = "out/demo", *, planner_name: str = "sicnav-p"
              snapshots: int = 4, **config) -> dict:
     """Run the planner on a named scenario set (or doorway test index as a string of digits),
     write ``trajectories.png`` (and ``episode.gif``) into out_dir, return a summary."""
+    from crowdnav.sim.validation import require_int
+
+    require_int("max_steps", max_steps, 1, ValueError)
+    require_int("snapshots", snapshots, 1, ValueError)
+    if not isinstance(scenario, str):
+        raise ValueError(f"scenario must be a scenario set name or a doorway test index as a "
+                         f"string of digits, got {scenario!r}")
     import gymnasium as gym
     import matplotlib
 
@@ -29,7 +36,7 @@ def run_demo(out_dir: str | Path = "out/demo", *, planner_name: str = "sicnav-p"
     from crowdnav.sim.metrics import episode_metrics
 
     from .bench import run_episode
-    from .sicnav import SICNavPlanner
+    from .sicnav import BRANCHES, SICNavPlanner
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -55,10 +62,10 @@ def run_demo(out_dir: str | Path = "out/demo", *, planner_name: str = "sicnav-p"
         path = out / "episode.gif"
         _animate(path, robot, humans, obstacles, goal, results, record)
         files["gif"] = str(path)
-    branches = {b: sum(r.branch == b for r in results) for b in ("solver", "warm_start",
-                                                                 "shifted", "brake")}
+    branches = {b: sum(r.branch == b for r in results) for b in BRANCHES}
     return {"files": files, "success": bool(metrics.success), "steps": len(results),
             "collision_steps": int(metrics.collision_steps), "branches": branches,
+            "fallbacks": sum(r.branch != "solver" for r in results),
             "median_ms": float(np.median([r.total_time_s for r in results]) * 1e3)}
 
 

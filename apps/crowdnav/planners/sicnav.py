@@ -257,10 +257,11 @@ class SICNavPlanner:
                         o.time, res.branch, reason)
         if res.info.get("budget_hit") and "budget" not in self._warned:
             self._warned.add("budget")
+            what = ("no time was left to start a solve" if "not started" in res.status
+                    else f"{res.status} after {1e3 * res.solve_time_s:.1f} ms of solving")
             log.warning("SICNav planner at t = %.2f s: time_budget = %g s is below the solve "
-                        "time this call needed (%s after %.1f ms of solving); its answer is not "
-                        "used (warned once per episode)", o.time, cfg.time_budget,
-                        res.status or "not started", 1e3 * res.solve_time_s)
+                        "time this call needed (%s); it used the %r branch (warned once per "
+                        "episode)", o.time, cfg.time_budget, what, res.branch)
 
     def _plan_built(self, b: _Built, o, key, robot_state, scene, t_start) -> PlanResult:
         cfg = self.config

@@ -59,7 +59,8 @@ class OrcaForecastConfig:
         for name in ("radius", "time_horizon", "neighbor_dist", "speed_factor",
                      "slack_penalty"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v <= 0:
                 raise ValueError(f"{name} must be a finite positive number, got {v!r}")
         for name, allowed in (("mode", MODES), ("goal", GOALS), ("weighting", WEIGHTINGS)):
             if getattr(self, name) not in allowed:

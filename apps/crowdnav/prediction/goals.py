@@ -201,7 +201,7 @@ class GoalModel:
         A bin with fewer than ``min_count`` samples uses the ``min_count`` training
         samples nearest to its centre in standardised feature space instead."""
         for name, v in (("n_speed", n_speed), ("n_accel", n_accel), ("min_count", min_count)):
-            if not isinstance(v, (int, np.integer)) or v < 1:
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if not (math.isfinite(min_speed) and min_speed > 0):
             raise ValueError(f"min_speed must be positive, got {min_speed!r}")
@@ -248,7 +248,7 @@ class GoalModel:
         """n goals per history: (world goals (S, n, 2), log-likelihoods (S, n)) in the
         history frame's density (the Jacobian of the frame is the same for all of an agent's
         samples, so it cancels in the importance weights)."""
-        if not isinstance(n, (int, np.integer)) or n < 1:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"n must be a positive integer, got {n!r}")
         rng = np.random.default_rng(seed)
         speed, accel, _ = history_features(obs)

@@ -11,7 +11,10 @@ from crowdnav.sim.errors import ConfigError
 
 
 def require_finite(name: str, value: object, error: type[Exception] = ConfigError) -> float:
-    """Return `value` as float, or raise `error` naming the field when it is not finite."""
+    """Return `value` as float, or raise `error` naming the field when it is not finite (or a
+    bool: True would read as 1)."""
+    if isinstance(value, bool | np.bool_):
+        raise error(f"{name} must be a number, got {value!r}")
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -33,6 +36,18 @@ def require_nonnegative(name: str, value: object, error: type[Exception] = Confi
     if number < 0.0:
         raise error(f"{name} must be >= 0, got {value!r}")
     return number
+
+
+def require_int(name: str, value: object, low: int, error: type[Exception] = ConfigError,
+                *, optional: bool = False) -> int | None:
+    """`value` as an int >= low (None too when `optional`), else raise `error` naming the
+    field; a bool is refused (True would read as 1)."""
+    if value is None and optional:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        none = "None or " if optional else ""
+        raise error(f"{name} must be {none}an integer >= {low}, got {value!r}")
+    return int(value)
 
 
 def require_choice(name: str, value: object, choices: Iterable[str]) -> str:
