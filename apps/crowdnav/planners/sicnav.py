@@ -356,6 +356,13 @@ class SICNavPlanner:
             tries = tries[:1]
         if cfg.solve_mode == "realtime" and cfg.fallback_solve:
             tries = tries[:2]  # the penalty MPCC is too slow for a real-time fallback
+        if deadline is not None and not nlp.prepared:
+            # the library builds some solvers on their first use (the real-time iterations'
+            # QP, the exact branch NLP): build them here, in the call that builds the structure
+            # and is over budget anyway, rather than in a later, budgeted call
+            nlp.prepared = True
+            for kind in tries:
+                self._run(kind, nlp, p, w0, None)
         out, iters = None, 0
         for kind in tries:
             if deadline is not None and time.perf_counter() > deadline:
@@ -363,18 +370,20 @@ class SICNavPlanner:
                     out = SolveOutcome(w0, False, "deadline: not started", 0, math.inf,
                                        math.inf, math.inf, 0.0)
                 break
-            if kind == "mpcc":
-                out = nlp.solve(p, w0, deadline)
-            elif kind == "realtime":
-                out = nlp.solve_realtime(p, w0, deadline)
-            else:
-                out = nlp.solve_active_set(p, w0, cfg.active_set_rounds, deadline)
+            out = self._run(kind, nlp, p, w0, deadline)
             iters += out.iterations
             out.iterations = iters
             out.status = f"{kind}: {out.status}"
             if out.success:
                 break
         return out
+
+    def _run(self, kind: str, nlp, p, w0, deadline) -> SolveOutcome:
+        if kind == "mpcc":
+            return nlp.solve(p, w0, deadline)
+        if kind == "realtime":
+            return nlp.solve_realtime(p, w0, deadline)
+        return nlp.solve_active_set(p, w0, self.config.active_set_rounds, deadline)
 
     def _brake_result(self, o: Observation, status: str, turn: float = 0.0) -> PlanResult:
         """Brake; where the robot stands still after this step it turns by `turn` (rad/s, in

@@ -170,6 +170,7 @@ class MPCCNLP:
                                            retry_near_biactive=False),
         )
         self.nlp = self.solver.relaxed
+        self.prepared = False  # every solve kind run once (`SICNavPlanner._solve`)
         self.build_time_s = time.perf_counter() - t0
 
     # --- evaluation -------------------------------------------------------------------------
