@@ -98,8 +98,10 @@ class PlannerConfig:
     tol: float = 1e-6
     max_iter: int = 200
     time_budget: float | None = None
-    """Seconds per planner call (None: no budget); a late solve falls back to the warm start.
-    Passed to IPOPT as max_wall_time per solve, so a call takes at most about twice this."""
+    """Seconds per planner call (None: no budget). Every solve gets the call's deadline (start
+    + budget) and IPOPT stops at the first iteration past it; a late answer is not used. A call
+    overruns by about one solver iteration (docs/planner.md); the call that builds a structure
+    is not bounded."""
     obstacle_range_cutoff: bool = False
     """Model RVO2's obstacle range (segments beyond ``tau_obst v_max + r`` add no line): exact,
     but the rows jump there. False keeps the lines (continuous, an approximation the
