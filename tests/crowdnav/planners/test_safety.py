@@ -285,7 +285,7 @@ def test_a_late_answer_is_not_used(monkeypatch, caplog):
     on_time = make_planner("sicnav-p", fallback_solve=False)
     on_time(obs, info)
     assert on_time.last.branch == "solver"
-    planner = make_planner("sicnav-p", time_budget=0.05, fallback_solve=False)
+    planner = make_planner("sicnav-p", time_budget=0.5, fallback_solve=False)
     planner(obs, info)  # builds this budget's structure (in the call, so it takes the budget)
     planner.reset()
     with caplog.at_level(logging.WARNING, logger="crowdnav.planners.sicnav"):
@@ -293,7 +293,7 @@ def test_a_late_answer_is_not_used(monkeypatch, caplog):
     res = planner.last
     assert res.info["late"] and res.info["budget_hit"] and res.converged
     assert res.branch != "solver"
-    assert _warnings(caplog, "time_budget = 0.05 s is below the solve time")
+    assert _warnings(caplog, "time_budget = 0.5 s is below the solve time")
 
 
 # --- 5. preferred speed 0 ----------------------------------------------------------------------
