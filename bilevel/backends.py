@@ -131,18 +131,23 @@ def build_nlp_solver(
             opts[key] = value
     if kernels and backend == "ipopt":
         check_kernel_rows(kernels, nlp.x, nlp.p, nlp.g, name)
-        if compile_kernels:
-            try:
-                st = structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, kernels, compile=True,
-                                            cache_dir=kernel_cache, name=name)
-            except RuntimeError as exc:
-                log.warning("kernel compilation failed, using CasADi's VM: %s", exc)
-            else:
-                return _nlpsol(name, backend, st.problem, {**opts, **st.options()}, user)
-        st = structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, kernels, name=name)
+        st = kernel_derivatives(nlp, kernels, compile_kernels, kernel_cache, name)
         return _nlpsol(name, backend, st.problem, {**opts, **st.options()}, user)
     problem = {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}
     return _nlpsol(name, backend, problem, opts, user)
+
+
+def kernel_derivatives(nlp: RelaxedNLP, kernels: Sequence[KernelRows], compile_kernels: bool,
+                       kernel_cache: str | None, name: str):
+    """`structured_derivatives` of `nlp`, compiled when asked; when compilation fails (no gcc)
+    the same derivatives run in CasADi's VM, with a warning."""
+    if compile_kernels:
+        try:
+            return structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, list(kernels),
+                                          compile=True, cache_dir=kernel_cache, name=name)
+        except RuntimeError as exc:
+            log.warning("kernel compilation failed, using CasADi's VM: %s", exc)
+    return structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, list(kernels), name=name)
 
 
 def _nlpsol(name: str, backend: str, problem: dict, opts: dict, user: dict) -> ca.Function:

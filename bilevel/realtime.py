@@ -32,9 +32,9 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from .backends import kernel_derivatives
 from .errors import DeclarationError, OptionError
 from .fast_eval import BufferedFunction
-from .kernels import structured_derivatives
 from .reformulations.base import RelaxedNLP
 from .symbols import casadi_name
 
@@ -163,9 +163,7 @@ class RealTimeSolver:
         self.n_x, self.n_g = n_x, n_g
         X, P = ca.MX.sym("x", n_x), ca.MX.sym("p", int(nlp.p.numel()))
         if nlp.kernels:
-            st = structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, list(nlp.kernels),
-                                        compile=compile_kernels, cache_dir=kernel_cache,
-                                        name=name)
+            st = kernel_derivatives(nlp, nlp.kernels, compile_kernels, kernel_cache, name)
             g_val, J = st.jac_g(X, P)
             g_only = ca.Function(casadi_name(name, "g"), [st.problem["x"], st.problem["p"]],
                                  [st.problem["g"]])(X, P)

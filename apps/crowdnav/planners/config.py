@@ -71,23 +71,27 @@ class PlannerConfig:
     robot_orca_time_horizon: float = 1.0
     """Time horizon of the robot's own ORCA policy in the warm start."""
     # --- solver ---
-    solve_mode: str = "mpcc"
-    """Which solve comes first. "mpcc" (default): the penalty MPCC (``strategy``), the same
-    answer as plain IPOPT on the same problem. "active_set": the MPCC on the warm start's
-    lower-level branch (a smooth NLP, exact complementarity; 2-10x faster and far more often
-    converged at T = 8, but a branch-local answer), re-branching biactive pairs up to
-    ``active_set_rounds`` times. With ``fallback_solve`` the other one runs when the first
-    fails, before the cascade falls back to the warm start."""
+    solve_mode: str = "realtime"
+    """Which solve comes first (`SOLVE_MODES`). "realtime" (default): Gauss-Newton SQP
+    iterations on the warm start's lower-level branch (`bilevel.MPCCSolver.solve_realtime`),
+    re-branched up to ``active_set_rounds`` times, IPOPT's branch solve when they do not
+    converge: the fastest mode that meets the quality bar of `docs/planner.md` (50 doorway test
+    scenes, N = 3 and 5, against "mpcc"). "mpcc": the penalty MPCC (``strategy``), the answer
+    plain IPOPT gives on the same problem, then the branch solve if it fails. "active_set":
+    IPOPT on the branch first (a branch-local answer, exact complementarity), then the penalty
+    MPCC. With ``fallback_solve`` the second solve runs when the first fails, before the
+    cascade falls back to the warm start."""
     fallback_solve: bool = True
     realtime_iterations: int = 8
-    """SQP iterations per call at most in ``solve_mode="realtime"``."""
+    """SQP iterations per call (and per re-branching round) at most in the real-time mode."""
     realtime_dual_tol: float = 1e-4
     """Scaled dual residual of a converged real-time answer (its primal residual must be within
     ``tol``): the level IPOPT accepts here as "acceptable" (``100 * tol``)."""
-    active_set_rounds: int = 0
-    """Re-branching rounds after the first branch solve, in the active-set and the real-time
-    modes (`bilevel.ActiveSetSolver.rebranch`; an IPOPT round costs ~10 iterations: on 20
-    recorded doorway states 0 rounds gave median 37 ms, 1 round 60 ms, same success)."""
+    active_set_rounds: int = 2
+    """Re-branching rounds after the first branch solve, in the real-time and active-set modes
+    (`bilevel.ActiveSetSolver.rebranch`: biactive pairs whose fixed side's multiplier says it
+    wants to grow switch sides). Without them the real-time mode froze more at N = 5 (mean
+    navigation time 6.35 s against 5.63 s with 2 rounds and 5.42 s for "mpcc")."""
     strategy: str = "penalty"
     backend: str = "ipopt"
     sigma: tuple[float, ...] = (1e-3,)

@@ -271,14 +271,15 @@ def test_every_solve_gets_the_calls_deadline(monkeypatch, solve_mode):
 def test_a_late_answer_is_not_used(monkeypatch, caplog):
     """A solve that answers after the deadline (made late here by waiting for the deadline to
     pass) is not used: the call falls back, says so, and warns about the budget."""
-    real = bl.MPCCSolver.solve
-
-    def late(self, *args, deadline=None, **kwargs):
-        r = real(self, *args, **kwargs)  # the real answer, without a deadline
-        while deadline is not None and time.perf_counter() <= deadline:
-            pass
-        return r
-    monkeypatch.setattr(bl.MPCCSolver, "solve", late)
+    def made_late(real):
+        def late(self, *args, deadline=None, **kwargs):
+            r = real(self, *args, **kwargs)  # the real answer, without a deadline
+            while deadline is not None and time.perf_counter() <= deadline:
+                pass
+            return r
+        return late
+    for name in ("solve", "solve_realtime"):  # the penalty MPCC and the real-time mode
+        monkeypatch.setattr(bl.MPCCSolver, name, made_late(getattr(bl.MPCCSolver, name)))
     monkeypatch.setattr(DeadlineStop, "eval", lambda self, arg: [0])  # let IPOPT finish
     env = _env()
     obs, info = env.reset(options={"scenario": 0})
