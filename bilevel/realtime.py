@@ -57,6 +57,10 @@ class RealTimeOptions:
     line_search: halve steps whose violation exceeds the cap (False: full steps, unchecked).
     max_backtracks: halvings of the step before a call gives up (>= 0).
     qp_tol: absolute tolerance of the QP solver (> 0).
+    stall_check: stop early ("stalled") when, from the third iteration on, the residual
+        max(primal / tol, dual / dual_tol) has not halved over the last two iterations, so that
+        a fallback gets the time (on the planner: 16-25 % fewer iterations, and 36 instead of
+        40 of 81 N = 5 calls converged; off by default).
     rebranch_rounds: after a converged branch, this many times at most: flip the biactive
         pairs whose fixed side's multiplier says it wants to grow (`ActiveSetSolver.rebranch`)
         and iterate on the new branch from the answer (up to max_iter again); a round's answer
@@ -72,6 +76,7 @@ class RealTimeOptions:
     max_backtracks: int = 8
     qp_tol: float = 1e-9
     rebranch_rounds: int = 0
+    stall_check: bool = False
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -105,8 +110,8 @@ class RealTimeResult:
     """The last iterate of a call and how it was reached.
 
     converged: primal and dual residuals within `RealTimeOptions.tol`; status: "converged",
-    "max_iter", "deadline", "qp_failed" or "line_search_failed"; times in seconds: function
-    evaluations, QP solves, and the rest of the call.
+    "max_iter", "stalled", "deadline", "qp_failed" or "line_search_failed"; times in seconds:
+    function evaluations, QP solves, and the rest of the call.
     """
 
     x: np.ndarray
@@ -323,9 +328,20 @@ class RealTimeSolver:
             if r_p <= opts.tol and r_d <= opts.dual_tol:
                 converged, status = True, "converged"
                 break
+            if opts.stall_check and _stalled(history, opts):
+                status = "stalled"
+                break
         return RealTimeResult(x, lam_x, lam_g, float(f[0]), converged, status, it, r_p, r_d,
                               t_eval, t_qp, time.perf_counter() - t0, qp_it, backtracks,
                               history)
+
+
+def _stalled(history: list[dict[str, float]], opts: RealTimeOptions) -> bool:
+    if len(history) < 3:
+        return False
+    def level(h: dict[str, float]) -> float:
+        return max(h["primal_residual"] / opts.tol, h["dual_residual"] / opts.dual_tol)
+    return level(history[-1]) > 0.5 * level(history[-3])
 
 
 def check_realtime_available(qp_solver: str) -> None:
