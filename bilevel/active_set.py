@@ -100,11 +100,11 @@ class ActiveSetSolver:
         nlp: its NLP (a strategy's `RelaxedNLP`, or `branch_nlp(cm)`); on a branch its
             feasible set and objective must be the MPCC's (true for every relaxation of
             G_i H_i once one side is 0).
-        solver: the nlpsol of `nlp`.
+        solver: the nlpsol of `nlp` (None: branch bookkeeping only, `solve` refuses).
         sigma: the last parameter passed to the NLP.
     """
 
-    def __init__(self, cm: CanonicalMPCC, nlp: RelaxedNLP, solver: ca.Function,
+    def __init__(self, cm: CanonicalMPCC, nlp: RelaxedNLP, solver: ca.Function | None,
                  sigma: float = 0.0) -> None:
         terms = _side_terms(cm)
         if terms is None:
@@ -161,6 +161,8 @@ class ActiveSetSolver:
         unaccepted or not better solution ends the rounds. No round after the first starts
         past `deadline` (a `time.perf_counter()` value).
         """
+        if self.solver is None:
+            raise DeclarationError(f"{self.cm.source.name}: this ActiveSetSolver has no nlpsol")
         opts = options or ActiveSetOptions()
         nlp = self.nlp
         x = np.asarray(x0, dtype=float).ravel()

@@ -393,19 +393,14 @@ class MPCCSolver:
         return None, res.iterations
 
     def _exact_branch_solver(self) -> ActiveSetSolver:
-        """The unrelaxed branch NLP (side slacks added where needed) and its nlpsol."""
+        """The unrelaxed branch NLP (side slacks added where needed): the active-set solver's
+        with active_set_nlp="exact", else one without an nlpsol (the real-time iterations use
+        only its NLP and branch bookkeeping)."""
         if self.active_set_nlp == "exact":
             return self._branch_solver()
         if self._exact_branch is None:
             cm_b = add_side_slacks(self.canonical)
-            nlp_b = branch_nlp(cm_b)
-            opts = self._nlp_options if self.backend != "ipopt" else {
-                **BRANCH_IPOPT_OPTIONS, **{k: v for k, v in self._nlp_options.items()
-                                           if k.startswith("ipopt.")}}
-            solver = build_nlp_solver(nlp_b, self.backend, opts,
-                                      name=casadi_name(self.mpcc.name, "exact_branch"),
-                                      **self._build_args)
-            self._exact_branch = ActiveSetSolver(cm_b, nlp_b, solver, 0.0)
+            self._exact_branch = ActiveSetSolver(cm_b, branch_nlp(cm_b), None, 0.0)
         return self._exact_branch
 
     def solve_realtime(self, p: np.ndarray | None = None, w0: np.ndarray | None = None, *,
