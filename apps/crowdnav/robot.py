@@ -213,6 +213,18 @@ def rollout_unicycle(state: np.ndarray, controls: np.ndarray, dt: float) -> np.n
     return states
 
 
+def holonomic_to_unicycle(vel: np.ndarray, theta: float, v_prev: float,
+                          limits: UnicycleLimits, dt: float) -> tuple[float, float]:
+    """Map a holonomic velocity to (v, w): w turns towards its direction within one step,
+    v is its speed, both clipped to `limits` from v_prev (used by the planners' warm start,
+    whose answers already satisfy the limits, and the ORCA robot baseline)."""
+    speed = float(np.hypot(vel[0], vel[1]))
+    dtheta = wrap_angle(math.atan2(vel[1], vel[0]) - theta) if speed > 1e-9 else 0.0
+    w = min(max(dtheta / dt, -limits.w_max), limits.w_max)
+    lo, hi = limits.velocity_bounds(v_prev, dt)
+    return min(max(speed, lo), hi), w
+
+
 def wrap_angle(theta: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (theta + math.pi) % (2.0 * math.pi) - math.pi

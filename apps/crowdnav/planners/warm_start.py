@@ -27,7 +27,7 @@ from crowdnav.orca import (
     solve_lines,
     solve_relaxed_rows,
 )
-from crowdnav.robot import UnicycleLimits, wrap_angle
+from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle, wrap_angle
 
 from .model import MPCModel, preferred_velocity, rows_function
 
@@ -55,17 +55,6 @@ def pseudo_lines(theta: float, v_prev: float, limits: UnicycleLimits, dt: float)
     ]
     pts, dirs = zip(*(_line_from_halfplane(n, r) for n, r in rows), strict=True)
     return np.array(pts), np.array(dirs)
-
-
-def holonomic_to_unicycle(vel: np.ndarray, theta: float, v_prev: float,
-                          limits: UnicycleLimits, dt: float) -> tuple[float, float]:
-    """Map a holonomic velocity to (v, w): heading change first, then the speed along it;
-    clipped to the limits (a no-op for answers inside the pseudo-constraints)."""
-    speed = float(np.hypot(vel[0], vel[1]))
-    dtheta = wrap_angle(math.atan2(vel[1], vel[0]) - theta) if speed > 1e-9 else 0.0
-    w = min(max(dtheta / dt, -limits.w_max), limits.w_max)
-    lo, hi = limits.velocity_bounds(v_prev, dt)
-    return min(max(speed, lo), hi), w
 
 
 def robot_orca_command(robot_pos, theta, v_prev, robot_vel, target, human_pos, human_vel,

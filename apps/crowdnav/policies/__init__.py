@@ -1,0 +1,85 @@
+"""Robot policies behind one protocol (`Policy`: ``reset()``, ``act(obs, privileged) -> (v, w)``)
+and the registry of their names, used by the CLI and the benchmark runners.
+
+    from crowdnav.policies import make_policy
+    policy = make_policy("dwa")                  # or "orca", "sicnav-p", "go_straight", ...
+    policy.reset()
+    v, w = policy.act(obs, privileged=info)
+
+Names: the planners ("sicnav-p", "sicnav-np", "mpc-cvmm", via `crowdnav.planners.make_planner`;
+keyword arguments are planner config changes), the baselines "orca" (`ORCARobotPolicy`,
+holonomic in the paper) and "dwa" (`DWAPolicy`), and the trivial policies of
+`crowdnav.sim.policies`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from crowdnav.sim.errors import ConfigError
+from crowdnav.sim.policies import POLICIES as _TRIVIAL
+
+from .base import FunctionPolicy, PlannerPolicy, Policy, PolicyError, as_policy
+from .dwa import DWADecision, DWAParams, DWAPolicy
+from .orca_robot import ORCARobotPolicy
+
+PLANNERS = ("sicnav-p", "sicnav-np", "mpc-cvmm")
+"""Registry names of the MPC planners (also `crowdnav.planners.PRESETS`' keys)."""
+BASELINES = ("orca", "dwa")
+TRIVIAL = tuple(_TRIVIAL)
+
+
+def _planner_factory(name: str) -> Callable[..., Policy]:
+    def make(**changes: Any) -> Policy:
+        from crowdnav.planners import make_planner  # CasADi: imported only when needed
+
+        return PlannerPolicy(make_planner(name, **changes), name)
+
+    make.__name__ = f"make_{name.replace('-', '_')}"
+    return make
+
+
+def _trivial_factory(name: str) -> Callable[..., Policy]:
+    def make(**changes: Any) -> Policy:
+        if changes:
+            raise ConfigError(f"policy {name!r} takes no options, got {sorted(changes)}")
+        return FunctionPolicy(_TRIVIAL[name], name)
+
+    return make
+
+
+REGISTRY: dict[str, Callable[..., Policy]] = {
+    **{name: _planner_factory(name) for name in PLANNERS},
+    "orca": ORCARobotPolicy,
+    "dwa": DWAPolicy,
+    **{name: _trivial_factory(name) for name in TRIVIAL},
+}
+"""Policy name -> factory(**options) -> `Policy`."""
+POLICY_NAMES = tuple(REGISTRY)
+
+
+def make_policy(name: str, **options: Any) -> Policy:
+    """The policy registered as `name`, built with `options`; ConfigError for an unknown name."""
+    if name not in REGISTRY:
+        raise ConfigError(f"policy must be one of {sorted(REGISTRY)}, got {name!r}")
+    return REGISTRY[name](**options)
+
+
+__all__ = [
+    "BASELINES",
+    "DWADecision",
+    "DWAParams",
+    "DWAPolicy",
+    "FunctionPolicy",
+    "ORCARobotPolicy",
+    "PLANNERS",
+    "POLICY_NAMES",
+    "PlannerPolicy",
+    "Policy",
+    "PolicyError",
+    "REGISTRY",
+    "TRIVIAL",
+    "as_policy",
+    "make_policy",
+]
