@@ -1,6 +1,6 @@
 """`crowdnav` command line. Each subcommand is a thin wrapper around a library function.
 
-    crowdnav export OUT.json [--family doorway] [--humans 3] [--human-model orca] ...
+    crowdnav export OUT.json [--policy dwa] [--family doorway] [--humans 3] ...
     crowdnav scenarios list | save NAME OUT.json
     crowdnav metrics RECORD.json [--json]
     crowdnav bench-planner [--planner sicnav-p] [--humans 3] [--horizon 4] [--episodes 3] --json
@@ -107,14 +107,20 @@ def _non_negative_float(text: str) -> float:
 
 
 def _policies() -> list[str]:
-    from crowdnav.sim.policies import POLICIES
+    from crowdnav.policies import POLICY_NAMES
 
-    return sorted(POLICIES)
+    return list(POLICY_NAMES)
+
+
+def _planners() -> list[str]:
+    from crowdnav.policies import PLANNERS
+
+    return list(PLANNERS)
 
 
 def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
-    e = sub.add_parser("export", help="run one episode with a trivial policy, write its record "
-                       "(about a second)")
+    e = sub.add_parser("export", help="run one episode with a policy, write its record "
+                       "(about a second with a trivial policy or a baseline)")
     _verbose(e)
     e.add_argument("out", help="the EpisodeRecord JSON file to write")
     e.add_argument("--family", default="doorway", choices=FAMILIES,
@@ -128,7 +134,7 @@ def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--scenario", type=_int_at_least(0), default=0,
                    help="scenario index in the split (default: 0)")
     e.add_argument("--policy", default="go_straight", choices=_policies(),
-                   help="the robot's trivial policy (default: go_straight)")
+                   help="the robot's policy, from the policy registry (default: go_straight)")
     e.add_argument("--seed", type=_int_at_least(0), default=None,
                    help="seed of the episode (default: the scenario's)")
     e.set_defaults(func=_cmd_export)
@@ -215,7 +221,7 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
         description="Closed-loop planner timing vs the Opti baseline. The default run takes about "
         "100 s, most of it the 20 baseline solves; --baseline-solves 0 skips them.")
     _verbose(b)
-    b.add_argument("--planner", default="sicnav-p", choices=["sicnav-p", "sicnav-np", "mpc-cvmm"],
+    b.add_argument("--planner", default="sicnav-p", choices=_planners(),
                    help="planner (default: sicnav-p)")
     b.add_argument("--humans", type=_int_at_least(1), default=3,
                    help="number of humans (default: 3)")
@@ -241,7 +247,7 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
                        "cached).")
     _verbose(d)
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
-    d.add_argument("--planner", default="sicnav-p", choices=["sicnav-p", "sicnav-np", "mpc-cvmm"],
+    d.add_argument("--planner", default="sicnav-p", choices=_planners(),
                    help="planner (default: sicnav-p)")
     d.add_argument("--scenario", default="0",
                    help="a named scenario set (see `crowdnav scenarios list`) or a doorway test "

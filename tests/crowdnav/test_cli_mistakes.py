@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from crowdnav.cli import main
+from crowdnav.policies import POLICY_NAMES
 from crowdnav.sim.scenarios import FAMILIES
 
 FAMILY_CHOICES = "{" + ",".join(FAMILIES) + "}"
@@ -62,7 +63,7 @@ def test_traceback_only_with_verbose(tmp_path, capfd):
 
 
 @pytest.mark.parametrize("command, texts", [
-    ("export", ["{go_straight,go_to_goal_and_stop,stand_still}", FAMILY_CHOICES]),
+    ("export", ["{" + ",".join(POLICY_NAMES) + "}", FAMILY_CHOICES]),
     ("bench-planner", [FAMILY_CHOICES, "100 s", "--baseline-solves"]),
     ("demo", ["--max-steps", "{sicnav-p,sicnav-np,mpc-cvmm}"]),
     ("metrics", ["docs/example_episode_record.json"]),

@@ -27,7 +27,7 @@ from crowdnav.orca import (
     solve_lines,
     solve_relaxed_rows,
 )
-from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle, wrap_angle
+from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle
 
 from .model import MPCModel, preferred_velocity, rows_function
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from crowdnav.robot import UnicycleLimits
 from crowdnav.sim.config import DT
+from crowdnav.sim.geometry import point_segment_distance
 from crowdnav.sim.observation import Observation
 from crowdnav.sim.validation import require_choice, require_positive
 
@@ -173,15 +174,6 @@ def arcs(pose: np.ndarray, speeds: np.ndarray, yaw_rates: np.ndarray, dt: float,
     return out
 
 
-def _segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Distances (..., S) from points (..., 2) to segments (S, 2, 2)."""
-    a = segments[:, 0]
-    e = segments[:, 1] - a
-    rel = points[..., None, :] - a
-    lam = np.clip(np.sum(rel * e, axis=-1) / np.maximum(np.sum(e * e, axis=-1), 1e-12), 0, 1)
-    return np.linalg.norm(rel - lam[..., None] * e, axis=-1)
-
-
 def evaluate(o: Observation, params: DWAParams | None = None,
              limits: UnicycleLimits | None = None) -> DWADecision:
     """Score every arc of the dynamic window and choose (see the module docstring)."""
@@ -212,8 +204,9 @@ def evaluate(o: Observation, params: DWAParams | None = None,
         dist = np.minimum(dist, d)
     if o.obstacles.shape[0]:
         segs = o.obstacles.reshape(-1, 2, 2)
-        hit = (_segment_distance(pts, segs) < o.robot_radius + SEGMENT_CLEARANCE) & in_arc[..., None]
-        to_seg = _segment_distance(start, segs)  # (S,)
+        gap = point_segment_distance(pts, segs).reshape(*pts.shape[:-1], -1)  # (V, W, K+1, S)
+        hit = (gap < o.robot_radius + SEGMENT_CLEARANCE) & in_arc[..., None]
+        to_seg = point_segment_distance(start, segs)[0]  # (S,)
         dist = np.minimum(dist, np.where(hit, to_seg, np.inf).min(axis=(-2, -1)))
     last = np.take_along_axis(traj, ends[..., None, None], axis=2)[..., 0, :]  # (V, W, 3)
     bearing = np.arctan2(goal[1] - last[..., 1], goal[0] - last[..., 0]) - last[..., 2]
