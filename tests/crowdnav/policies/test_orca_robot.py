@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from crowdnav.orca import compute_velocities
 from crowdnav.policies import ORCARobotPolicy, PolicyError
 from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle

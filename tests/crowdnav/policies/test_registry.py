@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
+from crowdnav.planners import PRESETS
 from crowdnav.policies import (
     BASELINES,
     PLANNERS,
@@ -17,7 +17,6 @@ from crowdnav.policies import (
     as_policy,
     make_policy,
 )
-from crowdnav.planners import PRESETS
 from crowdnav.robot import UnicycleLimits
 from crowdnav.sim.errors import ConfigError
 
