@@ -1,4 +1,6 @@
-"""Closed-loop quality of the MPC planners on a scenario split (the paper's table metrics).
+"""Closed-loop quality of the planners and baselines on a scenario split (the paper's table
+metrics). Any name of the policy registry (`crowdnav.policies.POLICY_NAMES`) works, e.g.
+``--planners orca,dwa``; ``--config`` changes then go to that policy's factory.
 
 Prints one JSON object per (family, N, human model, planner): success rate, mean navigation
 time over successes, collision / frozen / wall-contact frequencies (pooled over the robot's
@@ -31,21 +33,28 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 def _episode(args: tuple) -> dict:
     planner_name, family, split, humans, model, index, overrides = args
     import crowdnav.sim  # noqa: F401
-    from crowdnav.planners import make_planner
-    from crowdnav.planners.bench import run_episode
+    from crowdnav.policies import PLANNERS, make_policy
     from crowdnav.sim import CrowdNavEnv, episode_metrics
 
     env = CrowdNavEnv(family, humans=humans, human_model=model, split=split)
-    planner = make_planner(planner_name, **overrides)
+    policy = make_policy(planner_name, **overrides)
     t0 = time.perf_counter()
-    results, _, _ = run_episode(planner, env, index)
+    policy.reset()
+    obs, info = env.reset(options={"scenario": index})
+    call_ms, branches, done = [], [], False
+    while not done:
+        t1 = time.perf_counter()
+        action = policy.act(obs, info)
+        call_ms.append((time.perf_counter() - t1) * 1e3)
+        if planner_name in PLANNERS:
+            call_ms[-1] = policy.last.total_time_s * 1e3
+            branches.append(policy.last.branch)
+        obs, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
     wall = time.perf_counter() - t0
     m = episode_metrics(env.episode_record())
-    return {
-        "index": index, "metrics": m.as_dict(), "wall_s": wall,
-        "call_ms": [r.total_time_s * 1e3 for r in results],
-        "branches": [r.branch for r in results],
-    }  # fmt: skip
+    return {"index": index, "metrics": m.as_dict(), "wall_s": wall, "call_ms": call_ms,
+            "branches": branches}
 
 
 def summarise(episodes: list[dict]) -> dict:
@@ -65,7 +74,8 @@ def summarise(episodes: list[dict]) -> dict:
         "steps": steps,
         "call_median_ms": float(np.median(calls)),
         "call_p95_ms": float(np.percentile(calls, 95)),
-        "not_solver_fraction": float(np.mean([b != "solver" for b in branches])),
+        "not_solver_fraction": (float(np.mean([b != "solver" for b in branches]))
+                                if branches else None),
         "failed_scenarios": [e["index"] for e in episodes if not e["metrics"]["success"]],
     }
 
