@@ -19,7 +19,6 @@ Adapters, so existing controllers need no rewrite:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol, runtime_checkable
 
@@ -123,7 +122,3 @@ def as_policy(obj: Any, name: str | None = None) -> Policy:
         return FunctionPolicy(obj, name)
     raise TypeError(f"not a policy, planner or function: {obj!r}")
 
-
-def clamp(value: float, lo: float, hi: float) -> float:
-    """`value` inside [lo, hi] (lo wins if the interval is empty)."""
-    return max(lo, min(hi, value)) if math.isfinite(value) else lo
