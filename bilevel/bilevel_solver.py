@@ -146,11 +146,17 @@ class BilevelSolver:
         """A real-time call (MPC mode, `MPCCSolver.solve_realtime`): a few Gauss-Newton SQP
         iterations on one branch, from `w0` or `warm` (typically `shift` of the previous
         answer: its plan and its branch), at `parameter_values`."""
+        self._local_only("solve_realtime")
         p, w0 = self._inputs(parameter_values, w0)
         res = self.mpcc_solver.solve_realtime(
             p, w0, warm=None if warm is None else warm.mpcc_result, options=options,
             deadline=deadline)
         return self._result(res, p)
+
+    def _local_only(self, what: str) -> None:
+        if not isinstance(self.mpcc_solver, MPCCSolver):
+            raise OptionError(f"{self.problem.name}: {what} needs a local strategy (one of "
+                              f"LOCAL_STRATEGIES); this solver uses a global one")
 
     def _inputs(self, parameter_values: object, w0: np.ndarray | dict | None
                 ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -181,6 +187,7 @@ class BilevelSolver:
         Read the warm start by expression (`value`); pass it as ``warm=`` (or its ``w`` as
         ``w0``) to the next solve. It carries no certificate.
         """
+        self._local_only("shift")
         res = self.mpcc_solver.shift(result.mpcc_result, fill)
         return BilevelResult(self.problem, res, result.parameter_values, None)
 

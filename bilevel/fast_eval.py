@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import casadi as ca
 import numpy as np
 
@@ -30,6 +32,19 @@ class BufferedFunction:
             self._buf.set_arg(i, memoryview(a))
         for i, r in enumerate(self.res):
             self._buf.set_res(i, memoryview(r))
+
+    # copies and pickles get buffers of their own (CasADi's buffer object cannot be copied)
+    def __getstate__(self) -> dict:
+        return {"fun": self.fun}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["fun"])
+
+    def __copy__(self) -> BufferedFunction:
+        return BufferedFunction(self.fun)
+
+    def __deepcopy__(self, memo: dict) -> BufferedFunction:
+        return BufferedFunction(copy.deepcopy(self.fun, memo))
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         for dst, src in zip(self.args, args, strict=True):

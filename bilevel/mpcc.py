@@ -198,6 +198,8 @@ class MPCC:
             [ca.densify(e) for e in (self.f, self.g, self.G, self.H)]))
 
     def evaluate(self, w: np.ndarray, p: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """f, g, G, H at (w, p) (default p0), copied out of a `BufferedFunction`: not
+        thread-safe (give each thread its own MPCC, e.g. a `copy.deepcopy`)."""
         p = self.p0 if p is None else np.asarray(p, dtype=float).ravel()
         f, g, G, H = (v.copy() for v in self._buffered(np.asarray(w, dtype=float).ravel(), p))
         return {"f": f[0] if f.size else 0.0, "g": g, "G": G, "H": H}

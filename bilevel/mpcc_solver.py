@@ -437,10 +437,7 @@ class MPCCSolver:
         if g_fixed is None:
             G, H = asv.sides(x0)
             g_fixed = G <= H
-        g_fixed = np.asarray(g_fixed, dtype=bool).ravel()
-        if g_fixed.size != self.canonical.n_comp:
-            raise DeclarationError(f"{m.name}: g_fixed must have {self.canonical.n_comp} "
-                                   f"entries (one per pair), got {g_fixed.size}")
+        g_fixed = _branch_vector(g_fixed, self.canonical.n_comp, m.name)
         pn = np.append(p_val, 0.0)
         rt = self._realtime.solve(pn, x0, *asv.bounds(g_fixed), opts, deadline=deadline)
         runs = [rt]
@@ -457,16 +454,12 @@ class MPCCSolver:
                 break
             rt, g_fixed = cand, flipped
         n_z = self.relaxed.n_z
-        z = rt.x[:n_z]
-        w = self.canonical.w_of_z(z)
-        # the branch NLP is the MPCC with one side per pair fixed by the (clipped) bounds: its
-        # rows' violation is the MPCC's, complementarity holds up to the sides' rounding
-        G, H = asv.sides(rt.x)
-        comp = float(np.max(np.abs(np.minimum(G, H)), initial=0.0))
-        violation = max(rt.primal_residual, float(np.max(
-            np.maximum(m.lbw - w, 0.0) + np.maximum(w - m.ubw, 0.0), initial=0.0)))
+        z = rt.x[:n_z].copy()
+        w = np.array(self.canonical.w_of_z(z), dtype=float)
+        a = m.assess(w, p_val)  # judged on the MPCC itself, as the other solves are
+        comp, violation = a.complementarity, a.violation
         ok = (rt.converged and violation <= self.feas_tol and comp <= self.residual_tol
-              and np.isfinite(rt.objective))
+              and np.isfinite(a.objective))
         stats = rt.stats()
         for key in ("eval_s", "qp_s", "qp_iterations", "backtracks", "iterations"):
             stats[key] = sum(getattr(r, key) for r in runs)
@@ -475,7 +468,7 @@ class MPCCSolver:
         stats["total_s"] = time.perf_counter() - t0
         stats["overhead_s"] = max(0.0, stats["total_s"] - stats["eval_s"] - stats["qp_s"])
         return MPCCResult(
-            w, rt.objective, "solved" if ok else "not_converged", bool(ok), iterations,
+            w, a.objective, "solved" if ok else "not_converged", bool(ok), iterations,
             stats["total_s"], comp, violation, "realtime", opts.qp_solver,
             polished=True, x=rt.x, lam_x=rt.lam_x, lam_g=rt.lam_g, z=z, nlp_status=rt.status,
             solution=Solution(rt.x, rt.lam_x, rt.lam_g).truncate(m.n_w, m.n_g),
@@ -541,10 +534,12 @@ class MPCCSolver:
         if time_limit is not None:
             limit = t_start + float(time_limit)
             deadline = limit if deadline is None else min(deadline, limit)
-        if warm is not None and (warm.x is None or np.asarray(warm.x).size != n_x):
-            # a result without a point of this NLP (a global strategy's, another strategy's):
-            # start from its w
-            w0, warm = np.asarray(warm.w, dtype=float).ravel(), None
+        if warm is not None and self._nlp_of(warm) is not self.relaxed:
+            # a result without a point of this NLP (a global strategy's, a branch solve's, a
+            # real-time call's): start from its w unless w0 is given
+            if w0 is None:
+                w0 = finite_vector(warm.w, m.n_w, f"{m.name}: warm.w")
+            warm = None
         best = self._solve_once(p, w0, warm, lam_x0, lam_g0, deadline)
         if multistart:
             rng = np.random.default_rng(seed)
@@ -664,6 +659,21 @@ class MPCCSolver:
             nlp_status=run.nlp_status,
             solution=dual,
         )
+
+
+def _branch_vector(g_fixed: object, n: int, name: str) -> np.ndarray:
+    """A branch (per pair: True where G is fixed at 0) as a fresh bool vector, or a clear
+    error: booleans or 0/1 integers only, one per pair."""
+    arr = np.asarray(g_fixed)
+    if arr.dtype != bool:
+        if not (np.issubdtype(arr.dtype, np.integer) and np.all((arr == 0) | (arr == 1))):
+            raise DeclarationError(f"{name}: g_fixed must be booleans (or 0/1) per pair, got "
+                                   f"dtype {arr.dtype}")
+    arr = arr.astype(bool).ravel().copy()
+    if arr.size != n:
+        raise DeclarationError(f"{name}: g_fixed must have {n} entries (one per pair), got "
+                               f"{arr.size}")
+    return arr
 
 
 def _random_start(

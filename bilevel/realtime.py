@@ -18,8 +18,10 @@ when the primal residual (largest violation) and the dual residual (``|grad f + 
 lam_x|_inf``, scaled as IPOPT scales it) are within ``tol`` and ``dual_tol``, at ``max_iter``
 or at a deadline.
 
-The objective must be convex in the NLP's variables (least-squares costs, penalties); the
-constraints may be any smooth functions. Kernels are differentiated per kernel, as for IPOPT.
+The objective must be convex in the NLP's variables (least-squares costs, penalties): its
+Hessian is checked (once when constant) and a call on a non-convex one stops with status
+"nonconvex" rather than returning a stationary point that may be a maximum. The constraints
+may be any smooth functions. Kernels are differentiated per kernel, as for IPOPT.
 """
 
 from __future__ import annotations
@@ -110,7 +112,9 @@ class RealTimeResult:
     """The last iterate of a call and how it was reached.
 
     converged: primal and dual residuals within `RealTimeOptions.tol`; status: "converged",
-    "max_iter", "stalled", "deadline", "qp_failed" or "line_search_failed"; times in seconds:
+    "max_iter", "stalled", "deadline", "qp_failed", "line_search_failed" or "nonconvex" (the
+    objective's Hessian plus the regularisation is not positive semidefinite on the variables
+    it touches: no QP is solved, the caller falls back); times in seconds:
     function evaluations, QP solves, and the rest of the call.
     """
 
@@ -178,6 +182,13 @@ class RealTimeSolver:
             g_val, J = jf(X, P)
             g_only = g_val
         H_sx, grad_sx = ca.hessian(nlp.f, nlp.x)
+        # convexity of the QP: checked on the block of variables the objective's Hessian
+        # touches, once if it is constant, per call if it depends on the parameters only,
+        # per iteration otherwise
+        self._hess_vars = np.unique(np.array(H_sx.sparsity().row(), dtype=np.int64))
+        self._hess_on_x = bool(H_sx.nnz()) and bool(ca.depends_on(ca.vec(H_sx), nlp.x))
+        self._hess_on_p = bool(H_sx.nnz()) and bool(ca.depends_on(ca.vec(H_sx), nlp.p))
+        self._convex_once: bool | None = None
         fh = ca.Function(casadi_name(name, "objective"), [nlp.x, nlp.p],
                          [nlp.f, grad_sx, ca.triu(H_sx)])
         F, GF, HF = fh(X, P)
@@ -216,6 +227,28 @@ class RealTimeSolver:
             h[self._diag] += reg
         return (sp.csc_matrix((jeq, r1, c1), shape=s1), sp.csc_matrix((jin, r2, c2), shape=s2),
                 sp.csc_matrix((h, r3, c3), shape=s3))
+
+    def _min_eigenvalue(self, H: sp.csc_matrix) -> tuple[float, float]:
+        """(smallest eigenvalue, largest |eigenvalue|) of the QP Hessian (triu storage) on the
+        variables the objective touches."""
+        k = self._hess_vars
+        if not k.size:
+            return 0.0, 0.0
+        B = H[k][:, k].toarray()
+        B = np.triu(B) + np.triu(B, 1).T
+        ev = np.linalg.eigvalsh(B)
+        return float(ev[0]), float(np.max(np.abs(ev)))
+
+    def _convex(self, H: sp.csc_matrix, first: bool) -> bool:
+        if not self._hess_on_x and not self._hess_on_p and self._convex_once is not None:
+            return self._convex_once
+        if not self._hess_on_x and not first:
+            return True  # already checked for this call's parameters
+        lo, scale = self._min_eigenvalue(H)
+        ok = lo >= -1e-9 * max(1.0, scale)
+        if not self._hess_on_x and not self._hess_on_p:
+            self._convex_once = ok
+        return ok
 
     def _violation(self, g: np.ndarray) -> np.ndarray:
         return np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0)
@@ -284,6 +317,9 @@ class RealTimeSolver:
                 status = "deadline"
                 break
             Aeq, G, H = self._matrices(jeq, jin, h, opts.regularization)
+            if not self._convex(H, it == 0):
+                status = "nonconvex"
+                break
             t = time.perf_counter()
             ok, d, lam_g_qp, lam_x_qp, n_qp = self._solve_qp(
                 opts, H, grad, Aeq, self.lbg[self.eq] - g[self.eq], G,

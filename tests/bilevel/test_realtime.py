@@ -45,9 +45,10 @@ def test_realtime_reaches_the_branch_solution(lp):
     assert np.allclose(rt.w[idx], branch.w[idx], atol=1e-5), (rt.w, branch.w)
     assert abs(rt.objective - branch.objective) <= 1e-6 * max(1.0, abs(branch.objective))
     assert rt.complementarity_residual <= 1e-9
-    # the time split adds up
+    # the time split: both measured parts ran and fit inside the call
     s = rt.stats
-    assert s["eval_s"] + s["qp_s"] + s["overhead_s"] == pytest.approx(s["total_s"], rel=1e-6)
+    assert s["eval_s"] > 0 and s["qp_s"] > 0 and s["qp_iterations"] >= s["iterations"]
+    assert s["eval_s"] + s["qp_s"] <= s["total_s"]
 
 
 def _circle_problem():
@@ -113,3 +114,41 @@ def test_bad_inputs_are_refused():
     if mpcc.n_p:
         with pytest.raises(bl.DeclarationError, match="parameter"):
             solver.solve_realtime(p=np.full(mpcc.n_p, np.inf))
+
+
+def test_a_nonconvex_objective_is_refused_not_solved():
+    """min -w0^2 on [-1, 1] (a maximum at 0): the real-time iterations must not call the
+    stationary point w0 = 0 a solution."""
+    w = ca.SX.sym("w", 3)
+    m = bl.MPCC(w=w, f=-w[0] ** 2, G=w[1:2], H=w[2:3], lbw=[-1, 0, 0], ubw=[1, 5, 5],
+                name="concave")
+    solver = bl.MPCCSolver(m, "scholtes", side_slacks=True)
+    for start in (0.1, 0.5):
+        rt = solver.solve_realtime(w0=np.array([start, 0.0, 1.0]))
+        assert not rt.success and rt.nlp_status == "nonconvex"
+
+
+def test_a_realtime_result_warm_starts_the_other_solves():
+    """A real-time result's point belongs to the branch NLP: `solve(warm=...)` starts from its
+    w instead (no shape error), for every local strategy."""
+    lp = CONVEX_UPPER[0]
+    mpcc = build(lp).problem.to_mpcc()
+    for strategy in bl.LOCAL_STRATEGIES:
+        solver = bl.MPCCSolver(mpcc, strategy, side_slacks=True)
+        rt = solver.solve_realtime(w0=solver.solve().w, options=bl.RealTimeOptions(max_iter=20))
+        again = solver.solve(warm=rt)
+        assert again.success, (strategy, again.status)
+
+
+def test_g_fixed_must_be_booleans_and_is_copied():
+    lp = CONVEX_UPPER[0]
+    mpcc, solver = _solvers(lp)
+    n = solver.canonical.n_comp
+    with pytest.raises(bl.DeclarationError, match="booleans"):
+        solver.solve_realtime(g_fixed=np.full(n, 0.3))
+    with pytest.raises(bl.DeclarationError, match="booleans"):
+        solver.solve_realtime(g_fixed=np.array(["False"] * n))
+    mine = np.ones(n, dtype=bool)
+    rt = solver.solve_realtime(g_fixed=mine)
+    assert not np.shares_memory(rt.g_fixed, mine)
+    assert not np.shares_memory(rt.w, rt.x)

@@ -84,7 +84,8 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     # which solve produced each answer ("realtime", "active_set", "mpcc"; the last one tried)
     kinds = [r.status.split(":")[0] for r in results if ":" in r.status]
     out["answered_by"] = {k: kinds.count(k) for k in sorted(set(kinds))}
-    rt = [r.info.get("solve_stats") or {} for r in results]
+    # every call that ran the real-time iterations, whether or not they answered it
+    rt = [r.info.get("realtime_stats") or {} for r in results]
     rt = [s for s in rt if s.get("iterations")]
     if rt:
         per_it = {k: float(np.median([s[k] / s["iterations"] for s in rt]) * 1e3)

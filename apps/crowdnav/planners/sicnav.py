@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import bilevel as bl
 from crowdnav.robot import UnicycleLimits
 from crowdnav.sim.observation import Observation
 
@@ -142,6 +143,7 @@ class SICNavPlanner:
 
     def reset(self) -> None:
         """Forget the previous plan (call between episodes)."""
+        self._realtime_stats: dict | None = None
         self._prev_controls: np.ndarray | None = None
         self._prev_key: StructureKey | None = None
         self.last: PlanResult | None = None
@@ -285,6 +287,7 @@ class SICNavPlanner:
         start = min(feasible or candidates, key=lambda c: c[2])
         # solve
         t_solve = time.perf_counter()
+        self._realtime_stats = None
         if cfg.force == "failure":
             out = SolveOutcome(start[1], False, "forced_failure", 0, math.inf, math.inf,
                                math.inf, 0.0)
@@ -339,6 +342,9 @@ class SICNavPlanner:
                   "deadline": deadline, "call_start": t_start, "unclear": unclear,
                   "structure": key.digest(), "build_time_s": b.build_time_s,
                   "instance": (b, p, start[1]), "solve_stats": out.stats or {},
+                  # the real-time iterations' own stats whenever they ran (also when a
+                  # fallback solve answered)
+                  "realtime_stats": self._realtime_stats or {},
                   "w": w_use, "scene": scene},
         )
         return res
@@ -350,12 +356,12 @@ class SICNavPlanner:
         cfg = self.config
         tries = {"mpcc": ["mpcc", "active_set"], "active_set": ["active_set", "mpcc"],
                  "realtime": ["realtime", "active_set", "mpcc"]}[cfg.solve_mode]
-        if not nlp.has_active_set_solve:  # e.g. side_slacks=False: only the penalty MPCC
-            tries = ["mpcc"]
-        elif not cfg.fallback_solve:
+        if not nlp.has_active_set_solve:  # e.g. side_slacks=False (the real-time iterations
+            tries = [t for t in tries if t != "active_set"]  # add their side slacks themselves)
+        if not cfg.fallback_solve:
             tries = tries[:1]
-        if cfg.solve_mode == "realtime" and cfg.fallback_solve:
-            tries = tries[:2]  # the penalty MPCC is too slow for a real-time fallback
+        elif cfg.solve_mode == "realtime":
+            tries = tries[:2]  # the penalty MPCC only when there is no faster fallback
         if deadline is not None and not nlp.prepared:
             # the library builds some solvers on their first use (the real-time iterations'
             # QP, the exact branch NLP): build them here, in the call that builds the structure
@@ -364,6 +370,7 @@ class SICNavPlanner:
             for kind in tries:
                 self._run(kind, nlp, p, w0, None)
         out, iters = None, 0
+        self._realtime_stats = None
         for kind in tries:
             if deadline is not None and time.perf_counter() > deadline:
                 if out is None:  # the warm start used the whole budget: no solve at all
@@ -371,6 +378,8 @@ class SICNavPlanner:
                                        math.inf, math.inf, 0.0)
                 break
             out = self._run(kind, nlp, p, w0, deadline)
+            if kind == "realtime":
+                self._realtime_stats = out.stats
             iters += out.iterations
             out.iterations = iters
             out.status = f"{kind}: {out.status}"
@@ -382,7 +391,11 @@ class SICNavPlanner:
         if kind == "mpcc":
             return nlp.solve(p, w0, deadline)
         if kind == "realtime":
-            return nlp.solve_realtime(p, w0, deadline)
+            cfg = self.config
+            opts = bl.RealTimeOptions(max_iter=cfg.realtime_iterations, tol=cfg.tol,
+                                      dual_tol=cfg.realtime_dual_tol,
+                                      rebranch_rounds=cfg.active_set_rounds)
+            return nlp.solve_realtime(p, w0, opts, deadline)
         return nlp.solve_active_set(p, w0, self.config.active_set_rounds, deadline)
 
     def _brake_result(self, o: Observation, status: str, turn: float = 0.0) -> PlanResult:

@@ -191,13 +191,11 @@ class MPCCNLP:
             r = self.solver.solve_active_set(p, w0, rounds=rounds, deadline=deadline)
         return _outcome(r, w0)
 
-    def solve_realtime(self, p: np.ndarray, w0: np.ndarray, deadline: float | None = None
-                       ) -> SolveOutcome:
-        """Real-time iterations on the warm start's branch (`bilevel.MPCCSolver.solve_realtime`)."""
-        opts = bl.RealTimeOptions(max_iter=self.cfg.realtime_iterations, tol=self.cfg.tol,
-                                  dual_tol=self.cfg.realtime_dual_tol,
-                                  rebranch_rounds=self.cfg.active_set_rounds)
-        r = self.solver.solve_realtime(p, w0, options=opts, deadline=deadline)
+    def solve_realtime(self, p: np.ndarray, w0: np.ndarray, options: bl.RealTimeOptions,
+                       deadline: float | None = None) -> SolveOutcome:
+        """Real-time iterations on the warm start's branch (`bilevel.MPCCSolver.solve_realtime`)
+        with the calling planner's options (they are not part of the structure cache key)."""
+        r = self.solver.solve_realtime(p, w0, options=options, deadline=deadline)
         out = _outcome(r, w0)
         out.stats = r.stats
         return out

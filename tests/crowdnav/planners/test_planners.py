@@ -64,21 +64,27 @@ def test_doorway_blocked_sicnav_p_reaches_goal(solve_mode):
 
 
 def test_realtime_mode_answers_by_its_iterations_and_certifies_them():
-    """N = 3 doorway test scene 0: most calls are answered by the real-time iterations
-    (the IPOPT branch solve is only the fallback), and every answer passes the certificate."""
+    """N = 3 doorway test scene 0: most calls are answered by the real-time iterations (the
+    IPOPT branch solve is only the fallback); every answer passes the certificate; the
+    iterations' own stats are reported for every call that ran them, answered or not."""
     env = _env(humans=3)
     planner = make_planner("sicnav-p", solve_mode="realtime")
+    cfg = planner.config
     results, _, _ = run_episode(planner, env, 0, 25)
     _check_limits(results)
     by = [r.status.split(":")[0] for r in results if r.branch == "solver"]
     assert by.count("realtime") >= 0.6 * len(results), by
+    cap = cfg.realtime_iterations * (1 + cfg.active_set_rounds)
     for r in results:
         if r.branch == "solver":
             assert r.certified
-        if r.status.startswith("realtime"):
-            st = r.info["solve_stats"]
-            assert st["converged"] and st["iterations"] <= planner.config.realtime_iterations
-            assert st["primal_residual"] <= planner.config.tol
+        st = r.info["realtime_stats"]
+        assert st, "every call ran the real-time iterations first"
+        assert 1 <= st["iterations"] <= cap
+        if r.status.startswith("realtime"):  # answered by them: converged, feasible
+            assert st["converged"] and st["primal_residual"] <= cfg.tol
+        else:  # they did not converge, and the fallback solve answered
+            assert not st["converged"]
 
 
 @pytest.mark.parametrize("scenario_set", ["blocked-goal", "doorway-blocked"])
