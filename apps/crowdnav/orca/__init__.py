@@ -6,6 +6,8 @@
   returning velocities, slacks and multipliers; used by the planner's predictions and its
   warm start.
 - :mod:`crowdnav.orca.symbolic` — the same half-plane maps as CasADi expressions.
+- :class:`ORCAParams` (:mod:`crowdnav.orca.params`) — the one set of ORCA parameters (time
+  horizons, neighbours, radius padding) that the simulator, the policies and the planner share.
 """
 
 from .exact import (
@@ -18,8 +20,10 @@ from .exact import (
 )
 from .geometry import RVO_EPSILON, lines_to_halfplanes
 from .obstacles import ObstacleSet, build_obstacles
+from .params import ORCAParams
 
 __all__ = [
+    "ORCAParams",
     "RVO_EPSILON",
     "ObstacleSet",
     "OrcaLines",

@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from . import symbolic
+from .params import ORCA_TIME_HORIZON, ORCA_TIME_HORIZON_OBST
 from .relaxed import DEFAULT_SLACK_PENALTY
 from .validation import non_negative_int
 
@@ -32,8 +33,8 @@ def orca_lower_level(
     n_neighbours: int,
     n_segments: int = 0,
     *,
-    time_horizon: float = 2.0,
-    time_horizon_obst: float = 2.0,
+    time_horizon: float = ORCA_TIME_HORIZON,
+    time_horizon_obst: float = ORCA_TIME_HORIZON_OBST,
     dt: float = 0.25,
     radius: float = 0.3,
     neighbour_radii: float | Sequence[float] = 0.3,
@@ -47,7 +48,8 @@ def orca_lower_level(
 
     With ``max_speed_parameter=True`` the agent's maximum speed is the last parameter instead of
     the constant ``max_speed`` (which then only bounds the obstacle rows' look-ahead), so one
-    built problem serves humans of any speed; the speed row stays convex in y.
+    built problem serves humans of any speed; the speed row stays convex in y. The time
+    horizons default to `crowdnav.orca.params.ORCAParams`'.
     """
     import bilevel as bl
 

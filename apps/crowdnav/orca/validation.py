@@ -40,12 +40,30 @@ def as_per_agent(name: str, value: object, n: int, *, positive: bool = False) ->
 
 def positive_scalar(name: str, value: object) -> float:
     """A finite positive float, else ValueError naming ``name``."""
+    x = _finite_scalar(name, value, "positive")
+    if x <= 0.0:
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+    return x
+
+
+def non_negative_scalar(name: str, value: object) -> float:
+    """A finite non-negative float, else ValueError naming ``name``."""
+    x = _finite_scalar(name, value, "non-negative")
+    if x < 0.0:
+        raise ValueError(f"{name} must be a finite non-negative number, got {value!r}")
+    return x
+
+
+def _finite_scalar(name: str, value: object, kind: str) -> float:
+    """``value`` as a finite float; a bool is refused (True would read as 1)."""
+    if isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be a {kind} number, got {value!r}")
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(x) or x <= 0.0:
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+        raise ValueError(f"{name} must be a {kind} number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be a finite {kind} number, got {value!r}")
     return x
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from crowdnav.orca.params import ORCA_RADIUS_PADDING, ORCA_TIME_HORIZON, ORCA_TIME_HORIZON_OBST
+
 PREDICTIONS = ("orca", "cvmm")
 HUMAN_PREF_RULES = ("arrive", "relax")
 BACKENDS = ("ipopt", "sqpmethod", "fatrop")
@@ -55,10 +57,10 @@ class PlannerConfig:
     (1.5 before); also the speed SICNav-p uses when the true speed is unknown."""
     interactive_neighbours: int | None = None
     """Model only the K nearest humans with ORCA lower levels, the rest with CVMM."""
-    # --- human ORCA model (the simulator's ORCA humans) ---
-    orca_time_horizon: float = 2.0
-    orca_time_horizon_obst: float = 0.5
-    orca_radius_padding: float = 0.02
+    # --- human ORCA model (defaults: `crowdnav.orca.params`, as the simulated ORCA humans) ---
+    orca_time_horizon: float = ORCA_TIME_HORIZON
+    orca_time_horizon_obst: float = ORCA_TIME_HORIZON_OBST
+    orca_radius_padding: float = ORCA_RADIUS_PADDING
     """Added to every radius in the ORCA model, as the simulated ORCA humans do."""
     human_pref_rule: str = "arrive"
     """How the modelled humans approach their targets (`model.preferred_velocity`): "arrive"

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from crowdnav.orca import build_obstacles, compute_velocities
+from crowdnav.orca.params import ORCAParams
 from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle
 from crowdnav.sim.config import DT
-from crowdnav.sim.humans import ORCAParams
 from crowdnav.sim.validation import require_choice, require_positive
 
 from .base import Obs, PolicyError, command, observe

@@ -4,9 +4,9 @@ that matches the simulator's."""
 from __future__ import annotations
 
 import pytest
+from crowdnav.orca import ORCAParams
 from crowdnav.planners import CONFIGURATIONS, SICNavPlanner, make_planner
 from crowdnav.planners.config import PAPER_CONFIGURATION, PlannerConfig
-from crowdnav.sim import ORCAParams
 
 
 def test_the_planner_pads_radii_as_the_simulated_orca_humans_do():

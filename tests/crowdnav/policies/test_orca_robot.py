@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from crowdnav.orca import compute_velocities
+from crowdnav.orca import ORCAParams, compute_velocities
 from crowdnav.policies import ORCARobotPolicy, PolicyError
 from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle
 from crowdnav.sim import CrowdNavEnv, SimConfig
-from crowdnav.sim.humans import ORCAParams
 
 from ..sim.rvo_adapter import rvo2_velocities
 from .helpers import doorway_actions

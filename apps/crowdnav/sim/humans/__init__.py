@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+from crowdnav.orca.params import ORCAParams
 from crowdnav.sim.errors import ConfigError
 from crowdnav.sim.humans.base import HumanContext, HumanModel
 from crowdnav.sim.humans.goals import DEFAULT_GOAL_TOLERANCE, preferred_velocities
-from crowdnav.sim.humans.orca import ORCAHumans, ORCAParams
+from crowdnav.sim.humans.orca import ORCAHumans
 from crowdnav.sim.humans.sfm import SFMHumans, SFMParams
 
 HUMAN_MODELS = ("orca", "sfm")

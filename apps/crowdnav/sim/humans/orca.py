@@ -1,43 +1,19 @@
 """ORCA humans: every human runs exact ORCA (`crowdnav.orca.compute_velocities`) against the
-other humans, the robot (with its current velocity) and the wall segments."""
+other humans, the robot (with its current velocity) and the wall segments, with the parameters
+of `crowdnav.orca.params.ORCAParams` (re-exported here)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
+from crowdnav.orca.params import ORCAParams
 from crowdnav.sim.humans.base import HumanContext
-from crowdnav.sim.validation import require_nonnegative, require_positive
 
-ORCA_TIME_HORIZON = 2.0
-ORCA_TIME_HORIZON_OBST = 0.5
-ORCA_NEIGHBOR_DIST = 10.0
-ORCA_MAX_NEIGHBORS = 10
-ORCA_RADIUS_PADDING = 0.02
-"""Added to every radius inside ORCA, as the paper's simulator does (CrowdNav+ ``orca_plus``:
-0.01 plus a safety space of 0.01)."""
+__all__ = ["ORCAHumans", "ORCAParams"]  # ORCAParams lives in `crowdnav.orca.params`
 
 VelocityFunction = Callable[..., np.ndarray]
-
-
-@dataclass(frozen=True)
-class ORCAParams:
-    """ORCA human parameters (defaults: the paper's / CrowdNav's)."""
-
-    time_horizon: float = ORCA_TIME_HORIZON
-    time_horizon_obst: float = ORCA_TIME_HORIZON_OBST
-    neighbor_dist: float = ORCA_NEIGHBOR_DIST
-    max_neighbors: int = ORCA_MAX_NEIGHBORS
-    radius_padding: float = ORCA_RADIUS_PADDING
-
-    def __post_init__(self) -> None:
-        require_positive("time_horizon", self.time_horizon)
-        require_positive("time_horizon_obst", self.time_horizon_obst)
-        require_positive("neighbor_dist", self.neighbor_dist)
-        require_positive("max_neighbors", self.max_neighbors)
-        require_nonnegative("radius_padding", self.radius_padding)
 
 
 def _default_velocity_function() -> VelocityFunction:
