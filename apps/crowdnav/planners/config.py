@@ -63,7 +63,7 @@ class PlannerConfig:
     orca_radius_padding: float = ORCA_RADIUS_PADDING
     """Added to every radius in the ORCA model, as the simulated ORCA humans do."""
     human_pref_rule: str = "arrive"
-    """How the modelled humans approach their targets (`model.preferred_velocity`): "arrive"
+    """How the modelled humans approach their targets (`crowd_rules.preferred_velocity`): "arrive"
     (full speed, landing on the target in one step) or "relax" (the simulated ORCA humans'
     rule in the doorway family: the offset itself once within the preferred speed)."""
     slack_penalty: float = 100.0

@@ -33,43 +33,11 @@ import numpy as np
 
 import bilevel as bl
 import crowdnav.orca  # noqa: F401  (registers the "orca_rows" lower-level model)
+from crowdnav.crowd_rules import preferred_velocity
 from crowdnav.orca.lower_level import agent_row_kernel, segment_row_kernel
 from crowdnav.robot import UnicycleLimits
 
 from .config import PlannerConfig
-
-PREF_EPS = 1e-9
-"""Regulariser of the norm in the preferred velocity (same value numerically and symbolically)."""
-
-
-RELAX_SPEED_MARGIN = 1e-3
-"""The "relax" rule walks at speed minus this (the simulator's `crowdnav.sim.humans.goals`)."""
-
-
-def preferred_velocity(p, target, speed, dt, rule: str = "arrive", xp=np):
-    """The preferred velocity towards ``target`` with ``d = target - p``.
-
-    "arrive": ``d * speed / max(|d|, speed * dt)``, at most the velocity that lands on the
-    target in one step. "relax" (the simulated ORCA humans of the doorway family):
-    ``d * s / max(|d|, s)`` with ``s = speed - 1e-3``, i.e. the offset itself read as a velocity
-    once the target is closer than s. Works on numpy (rows) or CasADi expressions (``xp=ca``).
-    """
-    if rule not in ("arrive", "relax"):
-        raise ValueError(f"rule must be 'arrive' or 'relax', got {rule!r}")
-    relax = rule == "relax"
-    if xp is np:
-        d = np.asarray(target, float) - np.asarray(p, float)
-        norm = np.sqrt(np.sum(d * d, axis=-1, keepdims=True) + PREF_EPS**2)
-        s = np.asarray(speed, float)[..., None]
-        if relax:
-            s = s - RELAX_SPEED_MARGIN
-        return d * s / np.maximum(norm, s if relax else s * dt)
-    d = target - p
-    norm = ca.sqrt(ca.sumsqr(d) + PREF_EPS**2)
-    if relax:
-        s = speed - RELAX_SPEED_MARGIN
-        return d * s / ca.fmax(norm, s)
-    return d * speed / ca.fmax(norm, speed * dt)
 
 
 @dataclass(frozen=True)

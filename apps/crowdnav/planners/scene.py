@@ -1,14 +1,10 @@
-"""From an observation to the MPC's numbers: doorway, (sub)goal, carrot, human targets."""
+"""From an observation to the MPC's numbers: doorway, route, carrot, human targets."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-DOOR_WAYPOINT_RADIUS = 0.5
-"""A human farther than this from the door centre, on the other side from its goal, is
-predicted to head for the door centre (the simulator's rule)."""
+from crowdnav.crowd_rules import door_target, must_pass_door
 
 
 def find_doorway(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -38,17 +34,6 @@ def find_doorway(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return None
 
 
-def subgoal(position, goal, door) -> np.ndarray:
-    """The door centre when position and goal are on opposite sides of the doorway."""
-    position, goal = np.asarray(position, float), np.asarray(goal, float)
-    if door is None:
-        return goal
-    c, n = door
-    if float(n @ (position - c)) * float(n @ (goal - c)) < 0.0:
-        return c.copy()
-    return goal
-
-
 def route(position, goal, door) -> list[np.ndarray]:
     """Waypoints to the goal: through the door centre when position and goal are on opposite
     sides of the doorway, else straight."""
@@ -56,9 +41,7 @@ def route(position, goal, door) -> list[np.ndarray]:
     if door is None:
         return [goal.copy()]
     c, n = door
-    if float(n @ (position - c)) * float(n @ (goal - c)) < 0.0:
-        return [c.copy(), goal.copy()]
-    return [goal.copy()]
+    return [c.copy(), goal.copy()] if must_pass_door(position, c, n, goal) else [goal.copy()]
 
 
 def carrot_on_route(position, waypoints, reach: float) -> np.ndarray:
@@ -79,25 +62,14 @@ def carrot_on_route(position, waypoints, reach: float) -> np.ndarray:
     return pos.copy()
 
 
-def carrot(position, target, reach: float) -> np.ndarray:
-    """The point on the segment towards target at most `reach` from position."""
-    position, target = np.asarray(position, float), np.asarray(target, float)
-    d = target - position
-    dist = float(np.hypot(*d))
-    if dist <= reach:
-        return target.copy()
-    return position + d * (reach / dist)
-
-
 def human_targets(positions, goals, door) -> np.ndarray:
-    """Per-human target: the door centre until within DOOR_WAYPOINT_RADIUS of it while on the
-    other side of the doorway from the goal, else the goal."""
+    """Per-human target by the simulator's door rule (`crowdnav.crowd_rules.door_target`, no
+    door band): the door centre until within `DOOR_WAYPOINT_RADIUS` of it while on the other
+    side of the doorway from the goal, else the goal."""
     out = np.array(goals, float).reshape(-1, 2).copy()
     if door is None:
         return out
     c, n = door
     for j, p in enumerate(np.asarray(positions, float).reshape(-1, 2)):
-        opposite = float(n @ (p - c)) * float(n @ (out[j] - c)) < 0.0
-        if opposite and math.hypot(*(p - c)) > DOOR_WAYPOINT_RADIUS:
-            out[j] = c
+        out[j] = door_target(p, out[j], c, n)
     return out

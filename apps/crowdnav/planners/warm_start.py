@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 import bilevel as bl
+from crowdnav.crowd_rules import preferred_velocity
 from crowdnav.orca import (
     RelaxedRows,
     orca_lines,
@@ -29,7 +30,7 @@ from crowdnav.orca import (
 )
 from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle
 
-from .model import MPCModel, preferred_velocity, rows_function
+from .model import MPCModel, rows_function
 
 HEADING_FRACTION = 0.99
 

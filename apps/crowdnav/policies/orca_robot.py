@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from crowdnav.crowd_rules import preferred_velocity
 from crowdnav.orca import build_obstacles, compute_velocities
 from crowdnav.orca.params import ORCAParams
 from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle
@@ -30,13 +31,6 @@ from crowdnav.sim.validation import require_choice, require_positive
 from .base import Obs, PolicyError, command, observe
 
 OUTPUTS = ("unicycle", "holonomic")
-
-
-def preferred_velocity(position: np.ndarray, goal: np.ndarray, speed: float) -> np.ndarray:
-    """Towards the goal at `speed`, or the offset to the goal when it is shorter than that."""
-    offset = np.asarray(goal, float) - np.asarray(position, float)
-    distance = float(np.hypot(offset[0], offset[1]))
-    return offset * (speed / distance) if distance > speed else offset
 
 
 class ORCARobotPolicy:
@@ -73,7 +67,9 @@ class ORCARobotPolicy:
         positions = np.vstack([o.robot_position[None], o.human_positions])
         velocities = np.vstack([o.robot_velocity[None], o.human_velocities])
         prefs = np.zeros((n + 1, 2))
-        prefs[0] = preferred_velocity(o.robot_position, o.robot_goal, speed)
+        # towards the goal at full speed, the offset itself once closer than that
+        prefs[0] = preferred_velocity(o.robot_position, o.robot_goal, speed, self.dt, "relax",
+                                      relax_margin=0.0)
         radii = np.concatenate([[o.robot_radius], o.human_radii]) + p.radius_padding
         out = compute_velocities(
             positions, velocities, prefs, radii, np.full(n + 1, speed),

@@ -32,6 +32,8 @@ import math
 
 import numpy as np
 
+from crowdnav.crowd_rules import DOOR_WAYPOINT_RADIUS
+from crowdnav.crowd_rules import door_target as crowd_door_target
 from crowdnav.robot import DEFAULT_RADIUS as ROBOT_RADIUS
 from crowdnav.sim.errors import ConfigError, ScenarioError
 from crowdnav.sim.geometry import point_segment_distance
@@ -51,8 +53,8 @@ DOORWAY_ROBOT_GOAL = (0.0, 1.5)
 ROBOT_START_HEADING = math.pi / 2.0
 """The robot starts facing +y, at rest."""
 HUMAN_RADIUS = 0.3
-DOOR_WAYPOINT_RADIUS = 0.5
-"""Humans head for the door centre until within this distance, then for their goal."""
+DOOR_CENTRE = (0.0, DOOR_Y)
+DOOR_NORMAL = (0.0, 1.0)
 DOORWAY_BOUNDS = (-CORRIDOR_HALF_WIDTH, CORRIDOR_HALF_WIDTH, CORRIDOR_Y_MIN, CORRIDOR_Y_MAX)
 
 # --- The paper's draw ---------------------------------------------------------------------------
@@ -105,16 +107,10 @@ def _near_segment(point: tuple[float, float], segments: np.ndarray, d: float) ->
     return bool(np.min(point_segment_distance(np.array(point), segments)) < d)
 
 
-def must_cross(y: float, goal_y: float, band: float = DOOR_BAND) -> bool:
-    """A human at y with its goal at goal_y still has to pass the door band |y| <= band."""
-    return min(y, goal_y) < DOOR_Y - band and max(y, goal_y) > DOOR_Y + band
-
-
-def door_target(position: tuple[float, float], goal: tuple[float, float]) -> tuple[float, float]:
-    """A human's current target by the paper simulator's rule: the door centre while it must
-    still cross the door band and is farther than the waypoint radius from the centre."""
-    far = math.hypot(position[0], position[1] - DOOR_Y) > DOOR_WAYPOINT_RADIUS
-    return (0.0, DOOR_Y) if must_cross(position[1], goal[1]) and far else goal
+def door_target(position: tuple[float, float], goal: tuple[float, float]) -> np.ndarray:
+    """A human's current target (`crowdnav.crowd_rules.door_target`) in the doorway corridor,
+    whose door line is y = DOOR_Y with the band DOOR_BAND."""
+    return crowd_door_target(position, goal, DOOR_CENTRE, DOOR_NORMAL, band=DOOR_BAND)
 
 
 def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:

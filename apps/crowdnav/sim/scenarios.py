@@ -27,9 +27,9 @@ from importlib import resources
 
 import numpy as np
 
+from crowdnav.crowd_rules import DOOR_WAYPOINT_RADIUS
 from crowdnav.robot import DEFAULT_RADIUS as ROBOT_RADIUS
 from crowdnav.sim.doorway import (
-    DOOR_WAYPOINT_RADIUS,
     DOOR_Y,
     DOORWAY_BOUNDS,
     DOORWAY_ROBOT_GOAL,

@@ -35,8 +35,9 @@ class HumanModel(Protocol):
 
     name: str
     native_rule: str
-    """Its own preferred-velocity rule (`crowdnav.sim.humans.goals.RULES`), used when a scenario
-    asks for ``preferred_velocity_rule="native"``; a model without it gets "arrive"."""
+    """Its own preferred-velocity rule (`crowdnav.crowd_rules.PREFERRED_VELOCITY_RULES`), used
+    when a scenario asks for ``preferred_velocity_rule="native"``; a model without it gets
+    "arrive"."""
 
     def reset(self, segments: np.ndarray, segment_kinds: tuple[str, ...]) -> None:
         """Prepare for a new episode with these static obstacles (e.g. build caches)."""

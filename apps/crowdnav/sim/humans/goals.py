@@ -1,4 +1,6 @@
 """Where each human heads: waypoints (the door centre) in order, then its goal, where it stops.
+The rules themselves (door passing, preferred velocity) live in `crowdnav.crowd_rules`, shared
+with the planner; this module keeps each human's waypoint bookkeeping.
 
 Two kinds of waypoint:
 
@@ -17,24 +19,23 @@ band: a human must still pass the door while its position and its next target li
 |distance to the door line| > b on opposite sides (CrowdNav+ ``Human.get_g_xy``); inside the
 band it heads for its target.
 
-Preferred velocities follow one of `RULES`: "arrive" (full speed towards the target, at most
-what lands on the goal in one step, zero within the goal tolerance), "relax" (CrowdNav+ ORCA
-humans: speed v_pref - 1e-3 towards the target, or the offset itself, read as a velocity, once
-the target is closer than v_pref - 1e-3) or "full_speed" (CrowdNav+ Social-Force humans:
-v_pref towards the target, no slowing at the goal).
+Preferred velocities follow one of `crowdnav.crowd_rules.PREFERRED_VELOCITY_RULES`: "arrive"
+(full speed towards the target, at most what lands on the goal in one step, zero within the
+goal tolerance), "relax" (CrowdNav+ ORCA humans: speed v_pref - 1e-3 towards the target, or the
+offset itself, read as a velocity, once the target is closer than v_pref - 1e-3) or
+"full_speed" (CrowdNav+ Social-Force humans: v_pref towards the target, no slowing at the goal).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from crowdnav.crowd_rules import PREFERRED_VELOCITY_RULES, must_pass_door, preferred_velocity
+
 DEFAULT_GOAL_TOLERANCE = 0.1
 """A human within this distance (m) of its goal has arrived: it stops (and stays visible)."""
 DOOR_LINE_TOLERANCE = 1e-9
 """A waypoint this close (m) to the line of a door segment is a door waypoint."""
-RELAX_SPEED_MARGIN = 1e-3
-"""The "relax" rule walks at v_pref minus this (CrowdNav+'s epsilon)."""
-RULES = ("arrive", "relax", "full_speed")
 
 
 def door_gates(
@@ -115,10 +116,7 @@ def _through_door(
     position: np.ndarray, door: np.ndarray, normal: np.ndarray, target: np.ndarray,
     band: float = 0.0,
 ) -> bool:
-    """The human need not pass the door: it and its target are not beyond `band` on opposite
-    sides of the door line."""
-    here, there = float((position - door) @ normal), float((target - door) @ normal)
-    return not (here * there < 0.0 and abs(here) > band and abs(there) > band)
+    return not must_pass_door(position, door, normal, target, band)
 
 
 def preferred_velocities(
@@ -136,17 +134,20 @@ def preferred_velocities(
 
     "arrive": full speed towards the current waypoint; towards the goal at most the speed that
     lands on it in one step; zero within `goal_tolerance` of the goal. "relax": speed
-    ``speed - RELAX_SPEED_MARGIN`` towards the target, or the offset itself once the target is
-    closer than that (waypoint or goal alike). "full_speed": ``speed`` towards the target,
-    zero only exactly on it. `goal_tolerance` and `dt` serve "arrive" only.
+    ``speed - crowd_rules.RELAX_SPEED_MARGIN`` towards the target, or the offset itself once
+    the target is closer than that (waypoint or goal alike). "full_speed": ``speed`` towards
+    the target, zero only exactly on it. `goal_tolerance` and `dt` serve "arrive" only. The
+    speed profile is `crowdnav.crowd_rules.preferred_velocity`'s; this function chooses each
+    human's target.
 
     With `waypoint_radius`, a human within that distance of its current (not yet passed)
     waypoint heads for the next target instead (the door rule; see the module docstring).
     """
-    if rule not in RULES:
-        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    if rule not in PREFERRED_VELOCITY_RULES:
+        raise ValueError(f"rule must be one of {PREFERRED_VELOCITY_RULES}, got {rule!r}")
     n = positions.shape[0]
-    pref = np.zeros((n, 2), dtype=np.float64)
+    targets = np.zeros((n, 2), dtype=np.float64)
+    row_rules = []
     for i in range(n):
         k = int(waypoint_index[i])
         points = waypoints[i]
@@ -157,15 +158,18 @@ def preferred_velocities(
         ):
             k += 1
         at_waypoint = k < points.shape[0]
-        target = points[k] if at_waypoint else goals[i]
-        offset = target - positions[i]
-        dist = float(np.hypot(offset[0], offset[1]))
-        if rule == "relax":
-            speed = float(speeds[i]) - RELAX_SPEED_MARGIN
-            pref[i] = offset * (speed / dist) if dist > speed else offset
-        elif rule == "full_speed" or at_waypoint:
-            if dist > 0.0:
-                pref[i] = offset * (speeds[i] / dist)
-        elif dist >= goal_tolerance:
-            pref[i] = offset * (min(float(speeds[i]), dist / dt) / dist)
+        targets[i] = points[k] if at_waypoint else goals[i]
+        # "arrive" walks at full speed towards waypoints and stops within the goal tolerance
+        if rule == "arrive" and at_waypoint:
+            row_rules.append("full_speed")
+        elif rule == "arrive" and np.hypot(*(targets[i] - positions[i])) < goal_tolerance:
+            row_rules.append(None)
+        else:
+            row_rules.append(rule)
+    pref = np.zeros((n, 2), dtype=np.float64)
+    row_rules = np.array(row_rules, dtype=object)
+    for r in PREFERRED_VELOCITY_RULES:
+        rows = row_rules == r
+        if rows.any():
+            pref[rows] = preferred_velocity(positions[rows], targets[rows], speeds[rows], dt, r)
     return pref
