@@ -7,8 +7,9 @@
   option a scenario index is drawn from the env's seeded generator (handy for RL training).
 - ``step((v, w))``: actions beyond the limits are clipped and reported in
   ``info["action"]``; NaN/inf or a wrong shape raise `ActionError`.
-- ``terminated`` when the robot centre is within its radius of the goal, ``truncated`` at the
-  time limit. Collisions end nothing and do not cancel success.
+- ``terminated`` when the robot centre is within its radius of the goal (the one definition
+  of success, `crowdnav.sim.metrics.reached_goal`), ``truncated`` at the time limit.
+  Collisions end nothing and do not cancel success.
 - ``reward`` is described in `crowdnav.sim.config.RewardParams`.
 - Privileged information (human goals, preferred speeds, arrivals) is in ``info`` only.
 """
@@ -181,7 +182,7 @@ class CrowdNavEnv(gym.Env):
         self.recorder.record_step(events.clip.applied, **self._pending)
         self._pending = {}
         after = world.robot_goal_distance()
-        terminated = after < self.config.robot_radius  # = world.robot_at_goal()
+        terminated = world.robot_at_goal()
         truncated = not terminated and world.state.step >= self.config.max_steps
         self._done = terminated or truncated
         collision = world.robot_in_collision()
@@ -255,7 +256,7 @@ class CrowdNavEnv(gym.Env):
             "scenario": self._scenario_index,
             "scenario_name": sc.name,
             "time": world.time,
-            "success": distance < self.config.robot_radius,
+            "success": world.robot_at_goal(),
             "distance_to_goal": distance,
             "collision": bool(collision) if collision is not None else False,
             # privileged: never in the observation

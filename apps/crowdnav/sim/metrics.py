@@ -5,6 +5,9 @@ head start, `EpisodeRecord.head_start_steps`): the head start and the robot's in
 are not steps, and navigation time counts from the end of the head start. Set summaries pool
 collision and frozen steps over all steps of all episodes (the paper's frequencies), and
 average navigation time over successful episodes.
+
+Success has one definition, :func:`reached_goal`; the environment (``terminated``,
+``info["success"]``), `World.robot_at_goal` and :func:`arrival_step` all call it.
 """
 
 from __future__ import annotations
@@ -53,6 +56,17 @@ class EpisodeMetrics:
         return out
 
 
+def goal_distance(positions: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Distance of the robot centre from the goal; `positions` (..., 2) -> (...)."""
+    return np.linalg.norm(np.asarray(positions, dtype=np.float64) - goal, axis=-1)
+
+
+def reached_goal(positions: np.ndarray, goal: np.ndarray, robot_radius: float) -> np.ndarray:
+    """Success: the robot centre is closer to the goal than the robot radius; `positions`
+    (..., 2) -> bool (...)."""
+    return goal_distance(positions, goal) < robot_radius
+
+
 def human_centre_distances(record: EpisodeRecord) -> np.ndarray:
     """Robot-to-human centre distances (T, N)."""
     offsets = record.human_positions - record.robot_positions[:, None, :]
@@ -60,12 +74,12 @@ def human_centre_distances(record: EpisodeRecord) -> np.ndarray:
 
 
 def arrival_step(record: EpisodeRecord, time_limit: float = DEFAULT_TIME_LIMIT) -> int | None:
-    """First robot step (state index minus the head start) where the robot centre is within its
-    radius of the goal, within the time limit; None if never."""
+    """First robot step (state index minus the head start) where the robot has reached the goal
+    (:func:`reached_goal`), within the time limit; None if never."""
     require_positive("time_limit", time_limit)
     first = record.head_start_steps
-    dist = np.linalg.norm(record.robot_positions[first:] - record.robot_goal, axis=1)
-    hits = np.flatnonzero(dist < record.robot_radius)
+    hits = np.flatnonzero(
+        reached_goal(record.robot_positions[first:], record.robot_goal, record.robot_radius))
     if hits.size == 0:
         return None
     step = int(hits[0])

@@ -20,6 +20,7 @@ from crowdnav.sim.errors import ActionError
 from crowdnav.sim.geometry import free_moves, move_with_walls
 from crowdnav.sim.humans import HumanContext, HumanModel, make_human_model
 from crowdnav.sim.humans.goals import advance_waypoints, door_gates, preferred_velocities
+from crowdnav.sim.metrics import goal_distance, reached_goal
 from crowdnav.sim.scenario import Scenario
 
 
@@ -210,11 +211,12 @@ class World:
         return StepEvents(clip, move.contacts, human_contacts)
 
     def robot_goal_distance(self) -> float:
-        return float(np.linalg.norm(self.state.robot_pose[:2] - self.scenario.robot_goal))
+        return float(goal_distance(self.state.robot_pose[:2], self.scenario.robot_goal))
 
     def robot_at_goal(self) -> bool:
-        """Success: robot centre within the robot radius of the goal."""
-        return self.robot_goal_distance() < self.config.robot_radius
+        """Success (`crowdnav.sim.metrics.reached_goal`)."""
+        pose, goal = self.state.robot_pose[:2], self.scenario.robot_goal
+        return bool(reached_goal(pose, goal, self.config.robot_radius))
 
     def robot_in_collision(self) -> bool:
         """Robot surface overlaps a human surface."""

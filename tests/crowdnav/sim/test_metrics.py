@@ -142,3 +142,35 @@ def test_head_start_is_excluded_from_every_metric():
     np.testing.assert_allclose(shifted.times[[0, 10, 17]], [-2.5, 0.0, 1.75])
     late = episode_metrics(shifted, time_limit=1.5)  # the limit counts the robot's clock
     assert not late.success
+
+
+def test_one_definition_of_success_for_env_world_and_metrics():
+    """The env's termination and info, the World and the record's metrics agree step by step,
+    all by `reached_goal` (robot centre closer to the goal than the robot radius)."""
+    from crowdnav.sim import CrowdNavEnv
+    from crowdnav.sim.metrics import arrival_step, reached_goal
+
+    env = CrowdNavEnv("doorway", humans=0)
+    obs, info = env.reset(options={"scenario": 0})
+    flags = [info["success"]]
+    while True:
+        obs, _, terminated, truncated, info = env.step(np.array([1.0, 0.0]))
+        r = float(obs["robot_radius"][0])
+        expected = bool(reached_goal(obs["robot_position"], obs["robot_goal"], r))
+        assert terminated == info["success"] == env.unwrapped.world.robot_at_goal() == expected
+        flags.append(terminated)
+        if terminated or truncated:
+            break
+    assert terminated, "go-straight reaches the goal in an empty doorway"
+    record = env.episode_record()
+    assert arrival_step(record) == flags.index(True) == record.n_steps - record.head_start_steps
+    assert episode_metrics(record).success
+
+
+def test_reached_goal_is_strict_and_vectorised():
+    from crowdnav.sim.metrics import reached_goal
+
+    goal = np.array([0.0, 0.0])
+    assert reached_goal(np.array([[0.0, 0.29], [0.0, 0.3], [0.3, 0.3]]), goal, 0.3).tolist() == [
+        True, False, False]
+    assert bool(reached_goal(np.array([0.1, 0.0]), goal, 0.3))
