@@ -8,57 +8,52 @@
 - :mod:`crowdnav.orca.symbolic` — the same half-plane maps as CasADi expressions.
 - :class:`ORCAParams` (:mod:`crowdnav.orca.params`) — the one set of ORCA parameters (time
   horizons, neighbours, radius padding) that the simulator, the policies and the planner share.
+
+Submodules load on first use of a name (PEP 562), so that importing the package (e.g. for
+`ORCAParams`, as the simulator does) does not pull in numba and CasADi. `lower_level` registers
+the "orca" and "orca_rows" models in ``bilevel.registry`` when it loads (the package's entry
+points do the same for installed copies).
 """
 
-from .exact import (
-    OrcaLines,
-    compute_velocities,
-    compute_velocities_batch,
-    compute_velocities_detailed,
-    orca_lines,
-    solve_lines,
-)
-from .geometry import RVO_EPSILON, lines_to_halfplanes
-from .obstacles import ObstacleSet, build_obstacles
-from .params import ORCAParams
+from __future__ import annotations
 
-__all__ = [
-    "ORCAParams",
-    "RVO_EPSILON",
-    "ObstacleSet",
-    "OrcaLines",
-    "build_obstacles",
-    "compute_velocities",
-    "compute_velocities_batch",
-    "compute_velocities_detailed",
-    "lines_to_halfplanes",
-    "orca_lines",
-    "solve_lines",
-]
+import importlib
+from typing import Any
 
-from .relaxed import (  # noqa: E402
-    DEFAULT_SLACK_PENALTY,
-    RelaxedOrcaError,
-    RelaxedRows,
-    RelaxedSolution,
-    kkt_residuals,
-    relaxed_velocities,
-    solve_relaxed_rows,
-)
+_EXPORTS = {
+    "ORCAParams": "params",
+    "OrcaLines": "exact",
+    "compute_velocities": "exact",
+    "compute_velocities_batch": "exact",
+    "compute_velocities_detailed": "exact",
+    "orca_lines": "exact",
+    "solve_lines": "exact",
+    "RVO_EPSILON": "geometry",
+    "lines_to_halfplanes": "geometry",
+    "ObstacleSet": "obstacles",
+    "build_obstacles": "obstacles",
+    "DEFAULT_SLACK_PENALTY": "relaxed",
+    "RelaxedOrcaError": "relaxed",
+    "RelaxedRows": "relaxed",
+    "RelaxedSolution": "relaxed",
+    "kkt_residuals": "relaxed",
+    "relaxed_velocities": "relaxed",
+    "solve_relaxed_rows": "relaxed",
+    "orca_lower_level": "lower_level",
+    "orca_parameters": "lower_level",
+}
 
-__all__ += [
-    "DEFAULT_SLACK_PENALTY",
-    "RelaxedOrcaError",
-    "RelaxedRows",
-    "RelaxedSolution",
-    "kkt_residuals",
-    "relaxed_velocities",
-    "solve_relaxed_rows",
-]
+__all__ = sorted(_EXPORTS)
 
-from .lower_level import orca_lower_level, orca_parameters  # noqa: E402
-from .lower_level import register as _register  # noqa: E402
 
-_register()  # model "orca" in bilevel.registry
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
 
-__all__ += ["orca_lower_level", "orca_parameters"]
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

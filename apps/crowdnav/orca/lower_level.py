@@ -189,3 +189,6 @@ def register() -> bool:
     registry.register("orca", orca_lower_level)
     registry.register("orca_rows", orca_rows_lower_level)
     return True
+
+
+register()  # the "orca" and "orca_rows" models in bilevel.registry, on import

@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 import bilevel as bl
-import crowdnav.orca  # noqa: F401  (registers the "orca_rows" lower-level model)
+import crowdnav.orca.lower_level  # noqa: F401  (registers the "orca_rows" lower-level model)
 from crowdnav.crowd_rules import preferred_velocity
 from crowdnav.orca.lower_level import agent_row_kernel, segment_row_kernel
 from crowdnav.robot import UnicycleLimits
