@@ -20,8 +20,9 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 
-from crowdnav.planners.config import SOLVE_MODES
-from crowdnav.sim.scenarios import FAMILIES
+from crowdnav.planners.config import BACKENDS, CONFIGURATIONS, SOLVE_MODES, STRATEGIES
+from crowdnav.sim.humans import HUMAN_MODELS
+from crowdnav.sim.scenarios import FAMILIES, SPLITS
 
 log = logging.getLogger("crowdnav")
 
@@ -127,9 +128,9 @@ def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
                    help="scenario family (default: doorway, the paper's test scenes)")
     e.add_argument("--humans", type=_int_at_least(0), default=3,
                    help="number of humans (default: 3)")
-    e.add_argument("--human-model", default="orca", choices=["orca", "sfm"],
+    e.add_argument("--human-model", default="orca", choices=list(HUMAN_MODELS),
                    help="how the humans move (default: orca)")
-    e.add_argument("--split", default="test", choices=["test", "val", "train"],
+    e.add_argument("--split", default="test", choices=list(SPLITS),
                    help="scenario split (default: test)")
     e.add_argument("--scenario", type=_int_at_least(0), default=0,
                    help="scenario index in the split (default: 0)")
@@ -196,11 +197,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _add_solver_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--configuration", choices=["default", "paper"], default=None,
+    p.add_argument("--configuration", choices=list(CONFIGURATIONS), default=None,
                    help="planner fields: ours (default) or the original SICNav's (paper)")
-    p.add_argument("--strategy", choices=["penalty", "scholtes", "direct", "fischer_burmeister"],
+    p.add_argument("--strategy", choices=list(STRATEGIES),
                    help="MPCC strategy of the planner (default: the planner config's)")
-    p.add_argument("--backend", choices=["ipopt", "sqpmethod", "fatrop"],
+    p.add_argument("--backend", choices=list(BACKENDS),
                    help="NLP backend (default: the planner config's)")
     p.add_argument("--sigma", type=_non_negative_float, nargs="+",
                    help="relaxation values (>= 0), in order")

@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+import bilevel as bl
 from crowdnav.orca.params import ORCA_RADIUS_PADDING, ORCA_TIME_HORIZON, ORCA_TIME_HORIZON_OBST
 
 PREDICTIONS = ("orca", "cvmm")
 HUMAN_PREF_RULES = ("arrive", "relax")
-BACKENDS = ("ipopt", "sqpmethod", "fatrop")
-STRATEGIES = ("scholtes", "direct", "penalty", "fischer_burmeister")
+BACKENDS = tuple(bl.NLP_BACKENDS)  # the library's lists: one home for each choice list
+STRATEGIES = tuple(bl.LOCAL_STRATEGIES)
 FORCE = (None, "failure", "timeout")
 SOLVE_MODES = ("mpcc", "active_set", "realtime")
 MISSING_PRIVILEGED = ("error", "estimate")
