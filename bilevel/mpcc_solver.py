@@ -28,7 +28,7 @@ from .backends import (
 from .errors import DeclarationError, UnknownStrategyError
 from .homotopy import HomotopyStep, walk
 from .mpcc import MPCC, CanonicalMPCC
-from .realtime import RealTimeOptions, RealTimeSolver, check_realtime_available
+from .realtime import RealTimeOptions, RealTimeSolver
 from .reformulations import GLOBAL_STRATEGIES, LOCAL_STRATEGIES, HomotopyOptions, make_strategy
 from .reformulations.base import Chain, RelaxedNLP, Solution
 from .reformulations.canonical import Canonicalize
@@ -426,7 +426,6 @@ class MPCCSolver:
         w0 = None if w0 is None else finite_vector(w0, m.n_w, f"{m.name}: start w0")
         asv = self._exact_branch_solver()
         if self._realtime is None:
-            check_realtime_available(opts.qp_solver)
             self._realtime = RealTimeSolver(asv.nlp, name=casadi_name(m.name, "rti"),
                                             **self._build_args)
         z0 = self.initial_point(w0, p_val)[: self.relaxed.n_z]

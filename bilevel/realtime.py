@@ -32,12 +32,13 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import piqp
 import scipy.sparse as sp
 
 from .backends import kernel_derivatives
-from .errors import DeclarationError, OptionError
+from .errors import OptionError
 from .fast_eval import BufferedFunction
-from .reformulations.base import RelaxedNLP
+from .reformulations.base import RelaxedNLP, typed_option
 from .symbols import casadi_name
 
 THETA_CAP = 1.0
@@ -81,14 +82,9 @@ class RealTimeOptions:
     stall_check: bool = False
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            kind = f.type if isinstance(f.type, str) else f.type.__name__
-            if kind == "bool" and not isinstance(v, bool):
-                raise OptionError(f"RealTimeOptions.{f.name} = {v!r} must be true or false")
-            if kind in ("int", "float") and (isinstance(v, bool)
-                                             or not isinstance(v, (int, float, np.number))):
-                raise OptionError(f"RealTimeOptions.{f.name} = {v!r} must be a number")
+        for f in fields(self):  # frozen: set the checked, converted value directly
+            object.__setattr__(self, f.name, typed_option(
+                f"RealTimeOptions.{f.name}", getattr(self, f.name), f.type, OptionError))
         if int(self.max_iter) != self.max_iter or self.max_iter < 1:
             raise OptionError(f"RealTimeOptions.max_iter = {self.max_iter!r} (an integer >= 1)")
         for name in ("max_backtracks", "rebranch_rounds"):
@@ -265,8 +261,6 @@ class RealTimeSolver:
         return float(np.max(np.abs(r), initial=0.0)) / s_d
 
     def _solve_qp(self, opts: RealTimeOptions, H, c, Aeq, beq, G, hl, hu, xl, xu):
-        import piqp
-
         if self._qp is None:
             qp = piqp.SparseSolver()
             qp.settings.verbose = False
@@ -378,13 +372,3 @@ def _stalled(history: list[dict[str, float]], opts: RealTimeOptions) -> bool:
     def level(h: dict[str, float]) -> float:
         return max(h["primal_residual"] / opts.tol, h["dual_residual"] / opts.dual_tol)
     return level(history[-1]) > 0.5 * level(history[-3])
-
-
-def check_realtime_available(qp_solver: str) -> None:
-    """Raise a clear error when the QP solver's package is missing."""
-    if qp_solver == "piqp":
-        try:
-            import piqp  # noqa: F401
-        except ImportError as exc:  # pragma: no cover - piqp is a dependency
-            raise DeclarationError("the real-time iteration needs the package 'piqp' "
-                                   "(pip install piqp)") from exc

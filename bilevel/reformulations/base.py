@@ -34,24 +34,26 @@ def _type_name(annotation: object) -> str:
     return annotation if isinstance(annotation, str) else getattr(annotation, "__name__", "")
 
 
-def _typed(name: str, value: object, annotation: object) -> object:
-    """`value` checked against a field type (float, int, bool, str); ints pass as floats."""
+def typed_option(name: str, value: object, annotation: object,
+                 error: type[Exception] = DeclarationError) -> object:
+    """`value` checked against a field type (float, int, bool, str), else `error` naming the
+    option and the value; ints pass as floats, integral floats as ints."""
     kind = _type_name(annotation)
     if kind == "bool":
         if isinstance(value, (bool, np.bool_)):
             return bool(value)
-        raise DeclarationError(f"invalid option {name} = {value!r} (must be true or false)")
+        raise error(f"invalid option {name} = {value!r} (must be true or false)")
     if kind in ("int", "float") and (isinstance(value, (bool, np.bool_))
                                      or not isinstance(value, (int, float, np.number))):
-        raise DeclarationError(f"invalid option {name} = {value!r} (must be a number)")
+        raise error(f"invalid option {name} = {value!r} (must be a number)")
     if kind == "int":
         if not float(value).is_integer():
-            raise DeclarationError(f"invalid option {name} = {value!r} (must be an integer)")
+            raise error(f"invalid option {name} = {value!r} (must be an integer)")
         return int(value)
     if kind == "float":
         return float(value)
     if kind == "str" and not isinstance(value, str):
-        raise DeclarationError(f"invalid option {name} = {value!r} (must be a string)")
+        raise error(f"invalid option {name} = {value!r} (must be a string)")
     return value
 
 
@@ -79,7 +81,7 @@ class StrategyOptions:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            setattr(self, f.name, _typed(f.name, getattr(self, f.name), f.type))
+            setattr(self, f.name, typed_option(f.name, getattr(self, f.name), f.type))
 
     @classmethod
     def from_strings(cls, items: dict[str, str]) -> StrategyOptions:
