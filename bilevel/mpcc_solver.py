@@ -155,10 +155,7 @@ class MPCCSolver:
             if tol is not None and not (isinstance(tol, (int, float)) and 0 < tol < np.inf):
                 raise DeclarationError(f"{mpcc.name}: {label} must be a finite number > 0, "
                                        f"got {tol!r}")
-        if isinstance(polish_rounds, bool) or not isinstance(polish_rounds, (int, np.integer)) \
-                or polish_rounds < 0:
-            raise DeclarationError(f"{mpcc.name}: polish_rounds must be an integer >= 0, got "
-                                   f"{polish_rounds!r}")
+        _count(polish_rounds, f"{mpcc.name}: polish_rounds")
         self.feas_tol = float(feas_tol)
         self.residual_tol = self.feas_tol if residual_tol is None else float(residual_tol)
         self.ipopt_profile = ipopt_profile if nlp == "ipopt" else "default"
@@ -526,10 +523,7 @@ class MPCCSolver:
         if time_limit is not None and not (float(time_limit) > 0 and np.isfinite(time_limit)):
             raise DeclarationError(f"{m.name}: time_limit must be a positive number of seconds, "
                                    f"got {time_limit!r}")
-        if isinstance(multistart, bool) or not isinstance(multistart, (int, np.integer)) \
-                or multistart < 0:
-            raise DeclarationError(f"{m.name}: multistart must be a non-negative integer, got "
-                                   f"{multistart!r}")
+        _count(multistart, f"{m.name}: multistart")
         if time_limit is not None:
             limit = t_start + float(time_limit)
             deadline = limit if deadline is None else min(deadline, limit)
@@ -658,6 +652,12 @@ class MPCCSolver:
             nlp_status=run.nlp_status,
             solution=dual,
         )
+
+
+def _count(value: object, what: str) -> None:
+    """An integer >= 0 (not a bool), else DeclarationError naming `what` and the value."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise DeclarationError(f"{what} must be a non-negative integer, got {value!r}")
 
 
 def _branch_vector(g_fixed: object, n: int, name: str) -> np.ndarray:
