@@ -139,11 +139,15 @@ class SICNavPlanner:
             config = config.with_(**changes)
         self.config = config
         self.limits = limits or UnicycleLimits()
+        # this planner's real-time options (passed per call: the cached structure is shared
+        # by planners whose options differ)
+        self._realtime_options = bl.RealTimeOptions(
+            max_iter=config.realtime_iterations, tol=config.tol,
+            dual_tol=config.realtime_dual_tol, rebranch_rounds=config.active_set_rounds)
         self.reset()
 
     def reset(self) -> None:
         """Forget the previous plan (call between episodes)."""
-        self._realtime_stats: dict | None = None
         self._prev_controls: np.ndarray | None = None
         self._prev_key: StructureKey | None = None
         self.last: PlanResult | None = None
@@ -287,12 +291,12 @@ class SICNavPlanner:
         start = min(feasible or candidates, key=lambda c: c[2])
         # solve
         t_solve = time.perf_counter()
-        self._realtime_stats = None
+        realtime_stats: dict = {}
         if cfg.force == "failure":
             out = SolveOutcome(start[1], False, "forced_failure", 0, math.inf, math.inf,
                                math.inf, 0.0)
         else:
-            out = self._solve(nlp, p, start[1], deadline)
+            out, realtime_stats = self._solve(nlp, p, start[1], deadline)
             if cfg.force == "timeout":
                 out.status, out.success = "forced_timeout", False
         solve_time = time.perf_counter() - t_solve
@@ -344,15 +348,16 @@ class SICNavPlanner:
                   "instance": (b, p, start[1]), "solve_stats": out.stats or {},
                   # the real-time iterations' own stats whenever they ran (also when a
                   # fallback solve answered)
-                  "realtime_stats": self._realtime_stats or {},
+                  "realtime_stats": realtime_stats,
                   "w": w_use, "scene": scene},
         )
         return res
 
-    def _solve(self, nlp, p: np.ndarray, w0: np.ndarray, deadline: float | None):
-        """The configured solve order: "mpcc" tries the penalty MPCC, then (if it fails) the
-        active-set solve; "active_set" the other way round. Every solve gets the call's
-        deadline (it stops there, `MPCCNLP`); none starts past it."""
+    def _solve(self, nlp, p: np.ndarray, w0: np.ndarray, deadline: float | None
+               ) -> tuple[SolveOutcome, dict]:
+        """The configured solve order (see `PlannerConfig.solve_mode`) and the real-time
+        iterations' stats when they ran ({} otherwise). Every solve gets the call's deadline
+        (it stops there, `MPCCNLP`); none starts past it."""
         cfg = self.config
         tries = {"mpcc": ["mpcc", "active_set"], "active_set": ["active_set", "mpcc"],
                  "realtime": ["realtime", "active_set", "mpcc"]}[cfg.solve_mode]
@@ -369,8 +374,7 @@ class SICNavPlanner:
             nlp.prepared = True
             for kind in tries:
                 self._run(kind, nlp, p, w0, None)
-        out, iters = None, 0
-        self._realtime_stats = None
+        out, iters, realtime_stats = None, 0, {}
         for kind in tries:
             if deadline is not None and time.perf_counter() > deadline:
                 if out is None:  # the warm start used the whole budget: no solve at all
@@ -379,23 +383,19 @@ class SICNavPlanner:
                 break
             out = self._run(kind, nlp, p, w0, deadline)
             if kind == "realtime":
-                self._realtime_stats = out.stats
+                realtime_stats = out.stats or {}
             iters += out.iterations
             out.iterations = iters
             out.status = f"{kind}: {out.status}"
             if out.success:
                 break
-        return out
+        return out, realtime_stats
 
     def _run(self, kind: str, nlp, p, w0, deadline) -> SolveOutcome:
         if kind == "mpcc":
             return nlp.solve(p, w0, deadline)
         if kind == "realtime":
-            cfg = self.config
-            opts = bl.RealTimeOptions(max_iter=cfg.realtime_iterations, tol=cfg.tol,
-                                      dual_tol=cfg.realtime_dual_tol,
-                                      rebranch_rounds=cfg.active_set_rounds)
-            return nlp.solve_realtime(p, w0, opts, deadline)
+            return nlp.solve_realtime(p, w0, self._realtime_options, deadline)
         return nlp.solve_active_set(p, w0, self.config.active_set_rounds, deadline)
 
     def _brake_result(self, o: Observation, status: str, turn: float = 0.0) -> PlanResult:
