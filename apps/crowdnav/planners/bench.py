@@ -4,7 +4,6 @@ on the same recorded instances (``crowdnav bench-planner``)."""
 from __future__ import annotations
 
 import logging
-import time
 
 import numpy as np
 
@@ -138,8 +137,3 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
         out["speedup_median"] = out["baseline_median_ms"] / out["median_ms"]
     return out
 
-
-def timed(fn, *args, **kwargs):
-    t0 = time.perf_counter()
-    r = fn(*args, **kwargs)
-    return r, time.perf_counter() - t0
