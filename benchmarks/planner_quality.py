@@ -33,26 +33,19 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 def _episode(args: tuple) -> dict:
     planner_name, family, split, humans, model, index, overrides = args
     import crowdnav.sim  # noqa: F401
+    from crowdnav.experiments import rollout
     from crowdnav.policies import PLANNERS, make_policy
     from crowdnav.sim import CrowdNavEnv, episode_metrics
 
     env = CrowdNavEnv(family, humans=humans, human_model=model, split=split)
     policy = make_policy(planner_name, **overrides)
     t0 = time.perf_counter()
-    policy.reset()
-    obs, info = env.reset(options={"scenario": index})
-    call_ms, branches, done = [], [], False
-    while not done:
-        t1 = time.perf_counter()
-        action = policy.act(obs, info)
-        call_ms.append((time.perf_counter() - t1) * 1e3)
-        if planner_name in PLANNERS:
-            call_ms[-1] = policy.last.total_time_s * 1e3
-            branches.append(policy.last.branch)
-        obs, _, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
+    record = rollout(env, policy, index)
     wall = time.perf_counter() - t0
-    m = episode_metrics(env.episode_record())
+    k = record.head_start_steps
+    call_ms = [t * 1e3 for t in record.decision_times[k:]]
+    branches = [s["branch"] for s in record.policy_stats[k:]] if planner_name in PLANNERS else []
+    m = episode_metrics(record)
     return {"index": index, "metrics": m.as_dict(), "wall_s": wall, "call_ms": call_ms,
             "branches": branches}
 

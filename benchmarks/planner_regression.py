@@ -73,8 +73,8 @@ def replay(states, config: dict[str, dict] | None = None):
 
 
 def episodes(path, mode="mpcc", scenarios=(0, 1, 2), humans=3):
+    from crowdnav.experiments.bench_planner import run_episode
     from crowdnav.planners import make_planner
-    from crowdnav.planners.bench import run_episode
     from crowdnav.sim import CrowdNavEnv
 
     env = CrowdNavEnv("doorway", humans=humans, split="test")
@@ -84,7 +84,7 @@ def episodes(path, mode="mpcc", scenarios=(0, 1, 2), humans=3):
     cmds, times, branches, lengths = [], [], [], []
     t0 = time.perf_counter()
     for s in scenarios:
-        res, _, _ = run_episode(planner, env, s, 60)
+        res, _ = run_episode(planner, env, s, 60)
         cmds += [r.command for r in res]
         times += [r.total_time_s for r in res]
         branches += [r.branch for r in res]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from crowdnav.planners.bench import bench_planner
+from crowdnav.experiments.bench_planner import bench_planner
 from crowdnav.planners.config import SOLVE_MODES
 from crowdnav.sim.scenarios import FAMILIES
 

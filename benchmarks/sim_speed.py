@@ -14,8 +14,8 @@ import argparse
 import json
 import time
 
+from crowdnav.experiments import rollout as run_episode
 from crowdnav.sim import CrowdNavEnv, episode_metrics, summarize
-from crowdnav.sim.recording import run_episode
 from crowdnav.sim.scenarios import SPLIT_SIZES
 
 

@@ -286,6 +286,9 @@ class RealTimeSolver:
         """Iterations from x0 (projected onto [lbx, ubx]) at NLP parameters p."""
         opts = options or RealTimeOptions()
         t0 = time.perf_counter()
+        # a fresh QP solver per call: piqp's updated solver carries state between solves, and
+        # reusing it across calls made the answer depend (at 1e-12) on the calls before
+        self._qp = None
         x = np.clip(np.asarray(x0, float), lbx, ubx)
         t_eval = t_qp = 0.0
         qp_it = backtracks = 0

@@ -30,7 +30,7 @@ Subcommand = Callable[[argparse._SubParsersAction], None]
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from crowdnav.sim.recording import export_episode
+    from crowdnav.experiments import export_episode
 
     record = export_episode(
         args.out, family=args.family, humans=args.humans, human_model=args.human_model,
@@ -171,7 +171,7 @@ def _planner_config(args: argparse.Namespace) -> dict:
 
 
 def _cmd_bench_planner(args: argparse.Namespace) -> int:
-    from crowdnav.planners.bench import bench_planner
+    from crowdnav.experiments.bench_planner import bench_planner
 
     out = bench_planner(
         args.planner, args.humans, args.horizon, args.episodes, max_steps=args.max_steps,

@@ -152,3 +152,21 @@ def test_g_fixed_must_be_booleans_and_is_copied():
     rt = solver.solve_realtime(g_fixed=mine)
     assert not np.shares_memory(rt.g_fixed, mine)
     assert not np.shares_memory(rt.w, rt.x)
+
+
+@pytest.mark.parametrize("lp", CONVEX_UPPER, ids=lambda p: p.key)
+def test_an_answer_does_not_depend_on_earlier_calls(lp):
+    """Same inputs, same answer bit for bit, whatever the solver solved before (no QP state
+    carried between calls; with it, 7 of these 15 problems differed, one by 1e-2)."""
+    _, solver = _solvers(lp)
+    ref = solver.solve()
+    branch = solver.solve_active_set(w0=ref.w, rounds=0) if ref.success else None
+    if branch is None or not branch.success:
+        pytest.skip(f"{lp.key}: no reference branch")
+    rng = np.random.default_rng(1)
+    starts = [branch.w + 1e-1 * rng.standard_normal(branch.w.size) for _ in range(2)]
+    opts = bl.RealTimeOptions(max_iter=4)
+    first = solver.solve_realtime(w0=starts[0], g_fixed=branch.g_fixed, options=opts)
+    solver.solve_realtime(w0=starts[1], g_fixed=branch.g_fixed, options=opts)
+    again = solver.solve_realtime(w0=starts[0], g_fixed=branch.g_fixed, options=opts)
+    assert np.array_equal(first.w, again.w)

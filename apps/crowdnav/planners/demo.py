@@ -33,9 +33,9 @@ def run_demo(out_dir: str | Path = "out/demo", *, planner_name: str = "sicnav-p"
 
     matplotlib.use("Agg")
     import crowdnav.sim  # noqa: F401
+    from crowdnav.experiments.bench_planner import run_episode
     from crowdnav.sim.metrics import episode_metrics
 
-    from .bench import run_episode
     from .sicnav import BRANCHES, SICNavPlanner
 
     out = Path(out_dir)
@@ -47,8 +47,7 @@ def run_demo(out_dir: str | Path = "out/demo", *, planner_name: str = "sicnav-p"
         env = gym.make("crowdnav/Doorway-v0", humans=3, scenario_set=scenario)
         index = 0
     planner = SICNavPlanner(planner_name, **config)
-    results, info, terminated = run_episode(planner, env, index, max_steps, record=True)
-    record = env.unwrapped.episode_record()
+    results, record = run_episode(planner, env, index, max_steps)
     metrics = episode_metrics(record)
     record = record.without_head_start()  # draw from the robot's clock 0 on
     robot = np.asarray(record.robot_positions, float)

@@ -14,6 +14,10 @@ Adapters, so existing controllers need no rewrite:
 
 - `PlannerPolicy` wraps a planner called as ``planner(obs, info)`` with ``reset()`` (SICNav-p,
   SICNav-np, MPC-CVMM); its ``last`` is the planner's last `PlanResult`.
+
+A policy may also have ``annotations() -> dict``: what it wants recorded with the step it just
+chose (any of ``plan`` (H, 2), ``predictions`` (N, H, 2), ``policy_stats`` a flat dict of
+JSON numbers, strings and booleans); `crowdnav.experiments.rollout` stores them in the record.
 - `FunctionPolicy` wraps a stateless function ``obs -> action`` (the trivial policies).
 """
 
@@ -93,6 +97,20 @@ class PlannerPolicy:
     def last(self) -> Any:
         """The planner's last result (`PlanResult` for the SICNav planners)."""
         return getattr(self.planner, "last", None)
+
+    def annotations(self) -> dict[str, Any]:
+        """The last plan, predictions and solver statistics, for the episode record."""
+        res = self.last
+        if res is None:
+            return {}
+        certified = getattr(res, "certified", None)
+        stats = {
+            "branch": str(res.branch),
+            "converged": bool(res.converged),
+            "certified": None if certified is None else bool(certified),
+            "iterations": int(res.iterations),
+        }  # no wall times here: they are the record's decision_times
+        return {"plan": res.plan, "predictions": res.predictions, "policy_stats": stats}
 
 
 class FunctionPolicy:

@@ -12,8 +12,7 @@ from crowdnav.sim.errors import ActionError, ConfigError, ScenarioError, Simulat
 from crowdnav.sim.humans import ORCAHumans, ORCAParams, SFMHumans, SFMParams, make_human_model
 from crowdnav.sim.metrics import EpisodeMetrics, SetSummary, episode_metrics, summarize
 from crowdnav.sim.observation import Observation, observation_space
-from crowdnav.sim.record import EpisodeRecord, RecordError
-from crowdnav.sim.recording import export_episode, run_episode
+from crowdnav.sim.record import EpisodeRecord, RecordBuilder, RecordError
 from crowdnav.sim.registration import ENV_IDS, register_envs
 from crowdnav.sim.scenario import Scenario, ScenarioSet
 from crowdnav.sim.scenarios import (
@@ -28,8 +27,29 @@ from crowdnav.sim.scenarios import (
     scenario_set,
 )
 from crowdnav.sim.world import World
+from crowdnav.sim.wrappers import RecordEpisode
 
 register_envs()
+
+_MOVED = {"run_episode": "rollout", "export_episode": "export_episode"}
+
+
+def __getattr__(name: str):
+    """Names moved to `crowdnav.experiments`, kept for one release with a DeprecationWarning."""
+    if name in _MOVED:
+        import warnings
+
+        import crowdnav.experiments as experiments
+
+        new = _MOVED[name]
+        warnings.warn(f"crowdnav.sim.{name} moved: use crowdnav.experiments.{new}",
+                      DeprecationWarning, stacklevel=2)
+        if name == "run_episode":
+            return lambda env, policy, scenario, seed=None: experiments.rollout(
+                env, policy, scenario, seed=seed)
+        return getattr(experiments, new)
+    raise AttributeError(f"module 'crowdnav.sim' has no attribute {name!r}")
+
 
 __all__ = [
     "ENV_IDS",
@@ -42,6 +62,8 @@ __all__ = [
     "ORCAHumans",
     "ORCAParams",
     "Observation",
+    "RecordBuilder",
+    "RecordEpisode",
     "RecordError",
     "RewardParams",
     "SFMHumans",
@@ -54,7 +76,6 @@ __all__ = [
     "SimulatorError",
     "World",
     "episode_metrics",
-    "export_episode",
     "generate",
     "generate_circle_crossing",
     "generate_doorway",
@@ -65,7 +86,6 @@ __all__ = [
     "observation_space",
     "register_envs",
     "register_scenario_set",
-    "run_episode",
     "scenario_set",
     "summarize",
 ]

@@ -1,9 +1,11 @@
-"""`CrowdNavEnv`: the gymnasium environment around `World`, with recording and rewards.
+"""`CrowdNavEnv`: the gymnasium environment around `World`, with rewards (a pure MDP: recording
+is the `crowdnav.sim.wrappers.RecordEpisode` wrapper's job).
 
 - ``reset(options={"scenario": i})`` starts scenario i of the configured split; the scenario
   fully determines the episode, the seed only drives optional observation noise. A scenario's
   ``human_head_start_steps`` are played first (robot at rest, humans walking; recorded at
-  negative times), so the first observation is at time 0 with the humans in motion. Without the
+  negative times), so the first observation is at time 0 with the humans in motion; reset's
+  ``info["head_start"]`` lists those steps' states. Without the
   option a scenario index is drawn from the env's seeded generator (handy for RL training).
 - ``step((v, w))``: actions beyond the limits are clipped and reported in
   ``info["action"]``; NaN/inf or a wrong shape raise `ActionError`.
@@ -19,7 +21,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -29,8 +31,6 @@ from crowdnav.sim.config import SimConfig
 from crowdnav.sim.errors import ConfigError, ScenarioError, SimulatorError
 from crowdnav.sim.humans import HumanModel
 from crowdnav.sim.observation import observation_space
-from crowdnav.sim.record import EpisodeRecord
-from crowdnav.sim.recorder import EpisodeRecorder
 from crowdnav.sim.scenario import Scenario, ScenarioSet
 from crowdnav.sim.scenarios import (
     FAMILIES,
@@ -44,6 +44,14 @@ from crowdnav.sim.validation import require_choice
 from crowdnav.sim.world import World
 
 logger = logging.getLogger(__name__)
+
+
+class HeadStartStep(NamedTuple):
+    """One state of the humans' head start: the applied control (None for the initial state)
+    and a copy of the world state after it (reset's ``info["head_start"]``)."""
+
+    control: tuple[float, float] | None
+    state: Any
 
 DEFAULT_HUMANS = {"doorway": 3, "doorway-headon": 3, "circle_crossing": 5}
 
@@ -104,9 +112,7 @@ class CrowdNavEnv(gym.Env):
         self.observation_space = observation_space(self.n_humans, self.n_obstacles)
         self.action_space = self._action_space()
         self.world: World | None = None
-        self.recorder: EpisodeRecorder | None = None
         self._done = False
-        self._pending: dict[str, Any] = {}
         self._scenario_index = -1
 
     # --- scenarios ---------------------------------------------------------------------------
@@ -160,27 +166,27 @@ class CrowdNavEnv(gym.Env):
             )
         self._scenario_index = index
         self.world = World(scenario, self.config, self._human_model_impl)
-        self.recorder = EpisodeRecorder(self.world, self._meta(scenario, index))
+        head_start = [HeadStartStep(None, self.world.state.copy())]
         while self.world.in_head_start:  # the humans walk, the robot stands still and visible
             events = self.world.step((0.0, 0.0))
-            self.recorder.record_step(events.clip.applied)
+            head_start.append(HeadStartStep(events.clip.applied, self.world.state.copy()))
         self._done = False
-        self._pending = {}
         logger.debug("reset to scenario %d (%s)", index, scenario.name)
-        return self._observation(), self._info(None, None)
+        info = self._info(None, None)
+        info["episode"] = self._meta(scenario, index)
+        info["head_start"] = head_start if len(head_start) > 1 else []
+        return self._observation(), info
 
     def step(
         self, action: Any
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        if self.world is None or self.recorder is None:
+        if self.world is None:
             raise SimulatorError("call reset() before step()")
         if self._done:
             raise SimulatorError("the episode is over; call reset() before stepping again")
         world = self.world
         before = world.robot_goal_distance()
         events = world.step(action)
-        self.recorder.record_step(events.clip.applied, **self._pending)
-        self._pending = {}
         after = world.robot_goal_distance()
         terminated = world.robot_at_goal()
         truncated = not terminated and world.state.step >= self.config.max_steps
@@ -198,17 +204,19 @@ class CrowdNavEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, info
 
     # --- extras ------------------------------------------------------------------------------
-    def annotate(self, plan: np.ndarray | None = None, predictions: np.ndarray | None = None):
-        """Attach a planner's plan (H, 2) and predictions (N, H, 2) to the next step's record."""
-        self._pending = {"plan": plan, "predictions": predictions}
+    def annotate(self, *args: Any, **kwargs: Any) -> None:
+        """Removed: the env no longer records. Wrap it in `RecordEpisode` and annotate that."""
+        raise SimulatorError(
+            "CrowdNavEnv.annotate() is gone: the env no longer records; wrap it, "
+            "rec = crowdnav.sim.RecordEpisode(env), and call rec.annotate(...)"
+        )
 
-    def episode_record(self) -> EpisodeRecord:
-        """The current episode's recorded trajectories."""
-        if self.recorder is None or self.world is None:
-            raise SimulatorError("call reset() before episode_record()")
-        return self.recorder.record(
-            terminated=bool(self.world.robot_at_goal()),
-            steps=int(self.world.state.step),
+    def episode_record(self) -> Any:
+        """Removed: the env no longer records. Use `RecordEpisode(env).record()`."""
+        raise SimulatorError(
+            "CrowdNavEnv.episode_record() is gone: the env no longer records; wrap it, "
+            "rec = crowdnav.sim.RecordEpisode(env), and call rec.record(), or run "
+            "crowdnav.experiments.rollout(env, policy, scenario)"
         )
 
     def _meta(self, scenario: Scenario, index: int) -> dict:

@@ -1,4 +1,5 @@
-"""`EpisodeRecord`: the recorded trajectories of one episode, and their JSON form.
+"""`EpisodeRecord`: the recorded trajectories of one episode, their JSON form, and the
+`RecordBuilder` that collects them step by step (used by the `RecordEpisode` wrapper).
 
 JSON layout (T counts the initial state, N humans, M segments)::
 
@@ -11,12 +12,17 @@ JSON layout (T counts the initial state, N humans, M segments)::
      "predictions": optional, (T-1) entries, each null or N x H x 2 human positions,
      "head_start_steps": optional, default 0: the first K steps are the humans' head start
                          (robot at rest; state k is at time (k - K) dt),
+     "decision_times": optional, (T-1) entries, each null (no decision: head start) or the
+                       wall time (s) the policy took to choose that step's command,
+     "policy_stats": optional, (T-1) entries, each null or a flat dictionary of what the
+                     policy reported for that step (a planner: branch, converged, iterations),
      "meta": optional free-form dictionary (scenario, human model, time limit, ...)}
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,7 +32,8 @@ from crowdnav.sim.errors import SimulatorError
 from crowdnav.sim.validation import as_array, require_positive
 
 RECORD_KEYS = {
-    "dt", "robot", "humans", "obstacles", "plans", "predictions", "head_start_steps", "meta",
+    "dt", "robot", "humans", "obstacles", "plans", "predictions", "head_start_steps",
+    "decision_times", "policy_stats", "meta",
 }  # fmt: skip
 
 
@@ -51,6 +58,33 @@ def _optional_steps(name: str, value: list | None, steps: int) -> list | None:
     return out
 
 
+def _optional_times(value: list | None, steps: int) -> list | None:
+    if value is None:
+        return None
+    if len(value) != steps:
+        raise RecordError(
+            f"decision_times must have one entry per step ({steps}), got {len(value)}")
+    out: list = []
+    for k, entry in enumerate(value):
+        if entry is not None:
+            entry = float(entry)
+            if not (math.isfinite(entry) and entry >= 0.0):
+                raise RecordError(f"decision_times[{k}] must be a finite time >= 0, got {entry!r}")
+        out.append(entry)
+    return out
+
+
+def _optional_stats(value: list | None, steps: int) -> list | None:
+    if value is None:
+        return None
+    if len(value) != steps:
+        raise RecordError(f"policy_stats must have one entry per step ({steps}), got {len(value)}")
+    for k, entry in enumerate(value):
+        if entry is not None and not isinstance(entry, dict):
+            raise RecordError(f"policy_stats[{k}] must be null or a dictionary, got {entry!r}")
+    return [None if e is None else dict(e) for e in value]
+
+
 @dataclass(frozen=True)
 class EpisodeRecord:
     """Per-step trajectories, float64 and agent-major; see the module docstring for shapes."""
@@ -70,6 +104,8 @@ class EpisodeRecord:
     predictions: list | None = None
     head_start_steps: int = 0
     """The first K steps are the humans' head start; the robot's clock starts at state K."""
+    decision_times: list | None = None
+    policy_stats: list | None = None
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -105,6 +141,8 @@ class EpisodeRecord:
         set_("head_start_steps", int(k))
         set_("plans", _optional_steps("plans", self.plans, t - 1))
         set_("predictions", _optional_steps("predictions", self.predictions, t - 1))
+        set_("decision_times", _optional_times(self.decision_times, t - 1))
+        set_("policy_stats", _optional_stats(self.policy_stats, t - 1))
 
     @property
     def n_steps(self) -> int:
@@ -137,7 +175,9 @@ class EpisodeRecord:
             robot_velocities=self.robot_velocities[k:], robot_controls=self.robot_controls[k:],
             human_radii=self.human_radii, human_positions=self.human_positions[k:],
             human_velocities=self.human_velocities[k:], obstacles=self.obstacles,
-            plans=cut(self.plans), predictions=cut(self.predictions), meta=self.meta,
+            plans=cut(self.plans), predictions=cut(self.predictions),
+            decision_times=cut(self.decision_times), policy_stats=cut(self.policy_stats),
+            meta=self.meta,
         )  # fmt: skip
 
     def to_dict(self) -> dict:
@@ -165,6 +205,10 @@ class EpisodeRecord:
                 out[name] = [None if e is None else e.tolist() for e in value]
         if self.head_start_steps:
             out["head_start_steps"] = self.head_start_steps
+        if self.decision_times is not None:
+            out["decision_times"] = list(self.decision_times)
+        if self.policy_stats is not None:
+            out["policy_stats"] = list(self.policy_stats)
         if self.meta:
             out["meta"] = self.meta
         return out
@@ -192,6 +236,8 @@ class EpisodeRecord:
                 plans=data.get("plans"),
                 predictions=data.get("predictions"),
                 head_start_steps=data.get("head_start_steps", 0),
+                decision_times=data.get("decision_times"),
+                policy_stats=data.get("policy_stats"),
                 meta=dict(data.get("meta", {})),
             )
         except KeyError as exc:
@@ -214,6 +260,77 @@ class EpisodeRecord:
         return cls.from_json(Path(path).read_text())
 
     def equals(self, other: EpisodeRecord) -> bool:
-        """Bit-for-bit equality (used by the determinism tests)."""
-        return self.to_json() == other.to_json()
+        """Bit-for-bit equality of everything but the decision times (wall-clock measurements,
+        the one field that differs between two runs of the same episode)."""
+        return self.deterministic_json() == other.deterministic_json()
 
+    def deterministic_json(self) -> str:
+        """`to_json` without ``decision_times`` (what a rerun must reproduce)."""
+        data = self.to_dict()
+        data.pop("decision_times", None)
+        return json.dumps(data, allow_nan=False, sort_keys=True)
+
+
+
+class RecordBuilder:
+    """Collects an episode state by state (cheap list appends) and builds its `EpisodeRecord`.
+
+    Call `add_state` for the initial state, then `add_step` + `add_state` for every step;
+    `start_clock` marks the steps so far as the humans' head start.
+    """
+
+    def __init__(self, *, dt: float, robot_radius: float, robot_goal: np.ndarray,
+                 human_radii: np.ndarray, obstacles: np.ndarray, meta: dict | None = None):
+        self._fixed = {"dt": dt, "robot_radius": robot_radius, "robot_goal": robot_goal,
+                       "human_radii": human_radii, "obstacles": obstacles}  # fmt: skip
+        self.meta = dict(meta or {})
+        self._states: dict[str, list] = {k: [] for k in (
+            "robot_positions", "robot_headings", "robot_velocities", "human_positions",
+            "human_velocities")}  # fmt: skip
+        self._steps: dict[str, list] = {k: [] for k in (
+            "robot_controls", "plans", "predictions", "decision_times", "policy_stats")}
+        self._head_start = 0
+
+    def add_state(self, robot_position, robot_heading, robot_velocity, human_positions,
+                  human_velocities) -> None:
+        """Append one state (copies the arrays)."""
+        s = self._states
+        s["robot_positions"].append(np.array(robot_position, dtype=np.float64))
+        s["robot_headings"].append(float(robot_heading))
+        s["robot_velocities"].append(np.array(robot_velocity, dtype=np.float64))
+        s["human_positions"].append(np.array(human_positions, dtype=np.float64))
+        s["human_velocities"].append(np.array(human_velocities, dtype=np.float64))
+
+    def add_step(self, control, *, plan=None, predictions=None, decision_time=None,
+                 policy_stats=None) -> None:
+        """Append one step: the applied control and what the policy reported for it."""
+        s = self._steps
+        s["robot_controls"].append(np.array(control, dtype=np.float64).reshape(2))
+        s["plans"].append(None if plan is None else np.array(plan, dtype=np.float64))
+        s["predictions"].append(
+            None if predictions is None else np.array(predictions, dtype=np.float64))
+        s["decision_times"].append(None if decision_time is None else float(decision_time))
+        s["policy_stats"].append(None if policy_stats is None else dict(policy_stats))
+
+    def start_clock(self) -> None:
+        """The steps recorded so far were the humans' head start."""
+        self._head_start = len(self._steps["robot_controls"])
+
+    def build(self, **meta: object) -> EpisodeRecord:
+        """The episode so far (extra `meta` merged in); RecordError if it is inconsistent."""
+        s, st = self._states, self._steps
+        t = len(s["robot_positions"])
+        n = int(np.asarray(self._fixed["human_radii"]).shape[0])
+        some = lambda name: st[name] if any(e is not None for e in st[name]) else None
+        return EpisodeRecord(
+            **self._fixed,
+            robot_positions=np.array(s["robot_positions"]).reshape(t, 2),
+            robot_headings=np.array(s["robot_headings"]),
+            robot_velocities=np.array(s["robot_velocities"]).reshape(t, 2),
+            robot_controls=np.array(st["robot_controls"]).reshape(-1, 2),
+            human_positions=np.array(s["human_positions"]).reshape(t, n, 2),
+            human_velocities=np.array(s["human_velocities"]).reshape(t, n, 2),
+            plans=some("plans"), predictions=some("predictions"),
+            decision_times=some("decision_times"), policy_stats=some("policy_stats"),
+            head_start_steps=self._head_start, meta={**self.meta, **meta},
+        )  # fmt: skip

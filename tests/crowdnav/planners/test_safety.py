@@ -13,8 +13,8 @@ import casadi as ca
 import crowdnav.sim
 import numpy as np
 import pytest
+from crowdnav.experiments.bench_planner import bench_planner, run_episode
 from crowdnav.planners import PlannerConfig, make_planner
-from crowdnav.planners.bench import bench_planner, run_episode
 from crowdnav.planners.demo import run_demo
 from crowdnav.planners.solver import DeadlineStop
 from crowdnav.planners.warm_start import keeps_clearance
@@ -134,9 +134,8 @@ def _forced_failure_episodes(scenes):
     planner = make_planner("sicnav-p", force="failure")
     contacts, metrics = {}, []
     for s in scenes:
-        results, _, _ = run_episode(planner, env, s, None)
+        results, record = run_episode(planner, env, s, None)
         assert all(r.branch != "solver" and np.all(np.isfinite(r.command)) for r in results)
-        record = env.episode_record()
         contacts[s] = moving_contacts(record)
         metrics.append(episode_metrics(record))
     return contacts, metrics
@@ -196,7 +195,7 @@ def test_time_budget_below_the_solve_time_warned_once(caplog):
     env = _env()
     planner = make_planner("sicnav-p", time_budget=1e-6)  # below any warm start, let alone solve
     with caplog.at_level(logging.WARNING, logger="crowdnav.planners.sicnav"):
-        results, _, _ = run_episode(planner, env, 0, 3)
+        results, _ = run_episode(planner, env, 0, 3)
     assert all(r.branch != "solver" and r.info["budget_hit"] for r in results)
     assert all(r.status == "deadline: not started" for r in results)  # no solve started late
     (w,) = _warnings(caplog, "time_budget = 1e-06 s is below the solve time")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from crowdnav.experiments import rollout as run_episode
 from crowdnav.sim import CrowdNavEnv, SimConfig
-from crowdnav.sim.recording import run_episode
 
 
 def _random_policy(seed):
@@ -23,14 +23,14 @@ def test_same_scenario_same_episode(model, family, n):
         for _ in range(2)
     ]
     assert records[0].n_steps > 0
-    assert records[0].to_json() == records[1].to_json()
+    assert records[0].equals(records[1])
 
 
 def test_reset_in_the_same_env_replays_exactly():
     env = CrowdNavEnv("doorway", humans=3, human_model="orca", config=SimConfig(time_limit=8.0))
-    first = run_episode(env, _random_policy(5), scenario=2).to_json()
+    first = run_episode(env, _random_policy(5), scenario=2)
     run_episode(env, _random_policy(6), scenario=3)  # something else in between
-    assert run_episode(env, _random_policy(5), scenario=2).to_json() == first
+    assert run_episode(env, _random_policy(5), scenario=2).equals(first)
 
 
 def test_different_scenarios_differ():
@@ -45,4 +45,4 @@ def test_noise_seed_changes_observations_not_the_world():
     env = CrowdNavEnv("doorway", humans=3, config=cfg)
     a = run_episode(env, "stand_still", scenario=0, seed=1)
     b = run_episode(env, "stand_still", scenario=0, seed=2)
-    assert a.to_json() == b.to_json()  # the record holds true states; noise is observation-only
+    assert a.equals(b)  # the record holds true states; noise is observation-only

@@ -7,8 +7,8 @@ import re
 from pathlib import Path
 
 import numpy as np
+from crowdnav.experiments import export_episode
 from crowdnav.sim import EpisodeRecord, episode_metrics
-from crowdnav.sim.recording import export_episode
 
 REPO = Path(__file__).resolve().parents[3]
 

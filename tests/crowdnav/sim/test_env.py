@@ -9,11 +9,19 @@ import crowdnav.sim  # noqa: F401  (registers the ids)
 import gymnasium as gym
 import numpy as np
 import pytest
-from crowdnav.sim import ActionError, CrowdNavEnv, EpisodeRecord, Observation, SimConfig
+from crowdnav.experiments import export_episode
+from crowdnav.experiments import rollout as run_episode
+from crowdnav.sim import (
+    ActionError,
+    CrowdNavEnv,
+    EpisodeRecord,
+    Observation,
+    RecordEpisode,
+    SimConfig,
+)
 from crowdnav.sim.errors import ConfigError, SimulatorError
 from crowdnav.sim.policies import go_straight
 from crowdnav.sim.record import RecordError
-from crowdnav.sim.recording import export_episode, run_episode
 from gymnasium.utils.env_checker import check_env
 
 
@@ -36,7 +44,7 @@ def test_passes_the_gymnasium_env_checker():
 
 
 def test_reset_starts_the_requested_scenario():
-    env = CrowdNavEnv("doorway-headon", humans=5, split="test")
+    env = RecordEpisode(CrowdNavEnv("doorway-headon", humans=5, split="test"))
     obs, info = env.reset(options={"scenario": 17})
     scen = crowdnav.sim.generate("doorway-headon", 5, "test", 17)
     np.testing.assert_array_equal(obs["human_positions"], scen.human_starts)
@@ -48,9 +56,9 @@ def test_reset_starts_the_requested_scenario():
 
 
 def test_privileged_information_is_only_in_info():
-    env = CrowdNavEnv("doorway", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3))
     obs, info = env.reset(options={"scenario": 0})
-    scen = env.world.scenario
+    scen = env.unwrapped.world.scenario
     np.testing.assert_array_equal(info["human_goals"], scen.human_goals)
     np.testing.assert_array_equal(info["human_preferred_speeds"], scen.human_speeds)
     for value in obs.values():
@@ -62,14 +70,14 @@ def test_privileged_information_is_only_in_info():
 
 
 def test_action_beyond_limits_is_clipped_and_reported():
-    env = CrowdNavEnv("doorway", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3))
     env.reset(options={"scenario": 0})
     _, _, _, _, info = env.step([3.0, -5.0])
     assert info["action_clipped"]
     assert info["action"]["requested"] == [3.0, -5.0]
     assert info["action"]["applied"] == [pytest.approx(0.125), pytest.approx(-1.047)]
     assert set(info["action"]["reasons"]) >= {"v_max", "acceleration", "w_max"}
-    record = env.episode_record()
+    record = env.record()
     first = record.head_start_steps  # the robot's first step follows the head start
     np.testing.assert_allclose(record.robot_controls[first], [0.125, -1.047])
     _, _, _, _, info = env.step([0.1, 0.0])
@@ -78,14 +86,14 @@ def test_action_beyond_limits_is_clipped_and_reported():
 
 @pytest.mark.parametrize("bad", [[math.nan, 0.0], [0.0, math.inf], [1.0], "fast"])
 def test_bad_actions_raise(bad):
-    env = CrowdNavEnv("doorway", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3))
     env.reset(options={"scenario": 0})
     with pytest.raises(ActionError):
         env.step(bad)
 
 
 def test_step_before_reset_and_after_the_end_raise():
-    env = CrowdNavEnv("doorway", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3))
     with pytest.raises(SimulatorError, match="reset"):
         env.step([0.0, 0.0])
     run_episode(env, go_straight, 0)
@@ -94,11 +102,11 @@ def test_step_before_reset_and_after_the_end_raise():
 
 
 def test_goal_terminates_and_time_limit_truncates():
-    env = CrowdNavEnv("doorway", humans=3, config=SimConfig(time_limit=2.0))
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3, config=SimConfig(time_limit=2.0)))
     env.reset(options={"scenario": 0})
     flags = [env.step([0.0, 0.0])[2:4] for _ in range(8)]
     assert flags[-1] == (False, True) and all(f == (False, False) for f in flags[:-1])
-    env = CrowdNavEnv("doorway", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3))
     record = run_episode(env, "go_straight", 3)
     assert record.meta["terminated"]
     assert np.linalg.norm(record.robot_positions[-1] - record.robot_goal) < 0.25
@@ -106,7 +114,7 @@ def test_goal_terminates_and_time_limit_truncates():
 
 def test_collision_does_not_end_the_episode_or_cancel_success():
     """go_straight drives through the humans standing near the goal of `blocked-goal`."""
-    env = CrowdNavEnv(scenario_set="blocked-goal", human_model="orca")
+    env = RecordEpisode(CrowdNavEnv(scenario_set="blocked-goal", human_model="orca"))
     obs, _ = env.reset(options={"scenario": 0})
     steps = []
     terminated = truncated = False
@@ -122,16 +130,16 @@ def test_collision_does_not_end_the_episode_or_cancel_success():
 
 
 def test_walls_stop_the_robot_and_are_reported():
-    env = CrowdNavEnv("doorway", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3))
     env.reset(options={"scenario": 0})
     contacts = []
     for _ in range(40):  # turn left until facing the wall x = -1, then drive into it
-        heading = float(env.world.state.robot_pose[2]) % (2 * math.pi)
+        heading = float(env.unwrapped.world.state.robot_pose[2]) % (2 * math.pi)
         _, _, _, _, info = env.step([0.95, 1.047 if heading < math.pi else 0.0])
         contacts.append(bool(info["wall_contacts"]["robot"]))
     assert any(contacts)
-    assert env.world.state.robot_pose[0] >= -1.0 + 0.25 - 1e-9
-    assert env.episode_record().robot_positions[:, 0].min() >= -1.0 + 0.25 - 1e-9
+    assert env.unwrapped.world.state.robot_pose[0] >= -1.0 + 0.25 - 1e-9
+    assert env.record().robot_positions[:, 0].min() >= -1.0 + 0.25 - 1e-9
 
 
 def test_invalid_config_names_field_and_value():
@@ -151,7 +159,7 @@ def test_invalid_config_names_field_and_value():
 
 
 def test_holonomic_robot_option():
-    env = CrowdNavEnv("doorway", humans=3, config=SimConfig(robot="holonomic"))
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3, config=SimConfig(robot="holonomic")))
     env.reset(options={"scenario": 0})
     obs, _, _, _, info = env.step([0.0, 2.0])
     assert info["action_clipped"] and info["action"]["applied"] == [0.0, 0.95]
@@ -159,15 +167,15 @@ def test_holonomic_robot_option():
 
 
 def test_record_round_trips_through_json(tmp_path):
-    env = CrowdNavEnv("doorway", humans=5, human_model="sfm")
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=5, human_model="sfm"))
     env.reset(options={"scenario": 4})
     for k in range(6):
         env.annotate(plan=np.full((8, 2), float(k)), predictions=np.zeros((5, 8, 2)))
         env.step([0.5, 0.1])
-    record = env.episode_record()
+    record = env.record()
     data = json.loads(record.to_json())
     assert set(data) == {"dt", "robot", "humans", "obstacles", "plans", "predictions", "meta",
-                         "head_start_steps"}  # fmt: skip
+                         "head_start_steps"}  # fmt: skip  (no decision times: not annotated)
     assert set(data["robot"]) == {"radius", "goal", "positions", "headings", "velocities",
                                   "controls"}  # fmt: skip
     k = data["head_start_steps"]
@@ -183,10 +191,10 @@ def test_record_round_trips_through_json(tmp_path):
 
 
 def test_malformed_record_raises():
-    env = CrowdNavEnv("doorway", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3))
     env.reset(options={"scenario": 0})
     env.step([0.1, 0.0])
-    data = env.episode_record().to_dict()
+    data = env.record().to_dict()
     data["robot"]["headings"] = data["robot"]["headings"][:-1]
     with pytest.raises(RecordError, match="robot.headings"):
         EpisodeRecord.from_dict(data)
@@ -204,13 +212,13 @@ def test_export_episode_writes_a_loadable_record(tmp_path):
 
 def test_observation_noise_is_seeded():
     cfg = SimConfig(observation_noise_std=0.05)
-    env = CrowdNavEnv("doorway", humans=3, config=cfg)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3, config=cfg))
     a, _ = env.reset(seed=1, options={"scenario": 0})
     b, _ = env.reset(seed=1, options={"scenario": 0})
     c, _ = env.reset(seed=2, options={"scenario": 0})
     np.testing.assert_array_equal(a["human_positions"], b["human_positions"])
     assert not np.array_equal(a["human_positions"], c["human_positions"])
-    true = env.world.state.human_positions
+    true = env.unwrapped.world.state.human_positions
     assert np.abs(c["human_positions"] - true).max() < 0.05 * 6
 
 
@@ -219,17 +227,17 @@ def test_head_start_is_played_before_the_first_observation(model):
     """The doorway family: 10 steps of humans walking while the robot stands still and visible;
     the first observation is at time 0, the record keeps the head start at negative times and
     the metrics start after it."""
-    env = CrowdNavEnv("doorway", humans=3, human_model=model)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3, human_model=model))
     for index in range(5):
         obs, info = env.reset(options={"scenario": index})
-        scen = env.world.scenario
+        scen = env.unwrapped.world.scenario
         assert scen.human_head_start_steps == 10
         assert obs["time"][0] == 0.0 and info["time"] == 0.0
         np.testing.assert_array_equal(obs["robot_position"], scen.robot_start)
         assert not np.array_equal(obs["human_positions"], scen.human_starts)
         for _ in range(3):
             obs, *_ = env.step([0.5, 0.0])
-        record = env.episode_record()
+        record = env.record()
         assert record.head_start_steps == 10 and record.n_steps == 13 and record.robot_steps == 3
         np.testing.assert_allclose(record.times[[0, 10, 13]], [-2.5, 0.0, 0.75])
         head = slice(0, 11)
@@ -246,17 +254,17 @@ def test_head_start_is_played_before_the_first_observation(model):
 
 
 def test_time_limit_counts_from_the_end_of_the_head_start():
-    env = CrowdNavEnv("doorway", humans=3, config=SimConfig(time_limit=1.0))
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=3, config=SimConfig(time_limit=1.0)))
     env.reset(options={"scenario": 0})
     steps, truncated = 0, False
     while not truncated:
         *_, terminated, truncated, _ = env.step([0.0, 0.0])
         steps += 1
-    assert steps == 4 and env.episode_record().robot_steps == 4
+    assert steps == 4 and env.record().robot_steps == 4
 
 
 def test_headon_family_has_no_head_start():
-    env = CrowdNavEnv("doorway-headon", humans=3)
+    env = RecordEpisode(CrowdNavEnv("doorway-headon", humans=3))
     obs, _ = env.reset(options={"scenario": 0})
-    np.testing.assert_array_equal(obs["human_positions"], env.world.scenario.human_starts)
-    assert env.episode_record().head_start_steps == 0
+    np.testing.assert_array_equal(obs["human_positions"], env.unwrapped.world.scenario.human_starts)
+    assert env.record().head_start_steps == 0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from crowdnav.sim import EpisodeRecord, episode_metrics, summarize
+from crowdnav.sim import EpisodeRecord, RecordEpisode, episode_metrics, summarize
 from crowdnav.sim.metrics import FROZEN_SPEED
 
 DT = 0.25
@@ -150,7 +150,7 @@ def test_one_definition_of_success_for_env_world_and_metrics():
     from crowdnav.sim import CrowdNavEnv
     from crowdnav.sim.metrics import arrival_step, reached_goal
 
-    env = CrowdNavEnv("doorway", humans=0)
+    env = RecordEpisode(CrowdNavEnv("doorway", humans=0))
     obs, info = env.reset(options={"scenario": 0})
     flags = [info["success"]]
     while True:
@@ -162,7 +162,7 @@ def test_one_definition_of_success_for_env_world_and_metrics():
         if terminated or truncated:
             break
     assert terminated, "go-straight reaches the goal in an empty doorway"
-    record = env.episode_record()
+    record = env.record()
     assert arrival_step(record) == flags.index(True) == record.n_steps - record.head_start_steps
     assert episode_metrics(record).success
 

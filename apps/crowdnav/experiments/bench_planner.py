@@ -7,33 +7,34 @@ import logging
 
 import numpy as np
 
+from crowdnav.planners.sicnav import BRANCHES
+from crowdnav.policies.base import PlannerPolicy
 from crowdnav.sim.validation import require_int
 
-from .sicnav import BRANCHES
+from .episode import rollout
 
 log = logging.getLogger(__name__)
 
 
-def run_episode(planner, env, scenario: int, max_steps: int | None = None, record=None):
-    """Run one episode (at most `max_steps` steps, None: until it ends); returns (PlanResult
-    list, env info of the last step, terminated)."""
-    max_steps = require_int("max_steps", max_steps, 1, ValueError, optional=True)
-    planner.reset()
-    obs, info = env.reset(options={"scenario": int(scenario)})
-    results = []
-    terminated = truncated = False
-    steps = 0
-    while not (terminated or truncated):
-        action = planner(obs, info)
-        res = planner.last
-        results.append(res)
-        if record is not None:
-            env.unwrapped.annotate(plan=res.plan, predictions=res.predictions)
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        if max_steps is not None and steps >= max_steps:
-            break
-    return results, info, terminated
+class _Collecting(PlannerPolicy):
+    """A planner as a policy that keeps every `PlanResult` it produced."""
+
+    def __init__(self, planner) -> None:
+        super().__init__(planner)
+        self.results: list = []
+
+    def act(self, obs, privileged=None):
+        out = super().act(obs, privileged)
+        self.results.append(self.last)
+        return out
+
+
+def run_episode(planner, env, scenario: int, max_steps: int | None = None):
+    """Run one episode of `planner` with `crowdnav.experiments.rollout` (at most `max_steps`
+    robot steps; None: until it ends); returns (the `PlanResult` of every step, the record)."""
+    agent = _Collecting(planner)
+    record = rollout(env, agent, int(scenario), max_steps=max_steps)
+    return agent.results, record
 
 
 def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int = 4,
@@ -47,11 +48,10 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
                              ("first_scenario", first_scenario, 0)):
         require_int(name, value, low, ValueError)
     require_int("max_steps", max_steps, 1, ValueError, optional=True)
+    from crowdnav.planners.sicnav import SICNavPlanner
+    from crowdnav.planners.solver import OptiBaseline
     from crowdnav.sim import CrowdNavEnv
     from crowdnav.sim.metrics import episode_metrics
-
-    from .sicnav import SICNavPlanner
-    from .solver import OptiBaseline
 
     planner = SICNavPlanner(planner_name, horizon=horizon, **config)
     env = CrowdNavEnv(family, humans=humans, split="test")
@@ -60,10 +60,10 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     planner(obs, info)
     times, results, metrics = [], [], []
     for e in range(episodes):
-        res, _, _ = run_episode(planner, env, first_scenario + e, max_steps)
+        res, record = run_episode(planner, env, first_scenario + e, max_steps)
         results += res
         times += [r.total_time_s for r in res]
-        metrics.append(episode_metrics(env.unwrapped.episode_record()))
+        metrics.append(episode_metrics(record))
     t = np.array(times) * 1e3
     out = {
         "planner": planner_name, "humans": humans, "horizon": horizon, "solves": len(results),
