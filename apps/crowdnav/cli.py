@@ -5,6 +5,9 @@
     crowdnav metrics RECORD.json [--json]
     crowdnav bench-planner [--planner sicnav-p] [--humans 3] [--horizon 4] [--episodes 3] --json
     crowdnav demo [--out out/demo] [--gif]
+    crowdnav benchmark --policies sicnav-p,orca --sim orca,sfm --humans 3,5 --store S.sqlite
+    crowdnav tables | stats | plots --store S.sqlite
+    crowdnav export --store S.sqlite --episode sicnav-p/orca/n3/doorway/test/0 OUT.json
     crowdnav predict eth-ucy [--scene all] [--method orca|cvmm|...] [--json]
 
 A mistake (a bad option value, a missing or unreadable file) exits with code 2 and one line on
@@ -32,12 +35,28 @@ Subcommand = Callable[[argparse._SubParsersAction], None]
 def _cmd_export(args: argparse.Namespace) -> int:
     from crowdnav.experiments import export_episode
 
+    if args.store is not None or args.episode is not None:
+        return _export_stored(args)
     record = export_episode(
         args.out, family=args.family, humans=args.humans, human_model=args.human_model,
         split=args.split, scenario=args.scenario, policy=args.policy, seed=args.seed,
     )  # fmt: skip
     print(json.dumps({"file": args.out, "steps": record.robot_steps,
                       "head_start_steps": record.head_start_steps}))
+    return 0
+
+
+def _export_stored(args: argparse.Namespace) -> int:
+    from crowdnav.experiments.store import ResultStore
+
+    if args.store is None or args.episode is None:
+        raise ValueError("export from a store needs both --store and --episode "
+                         f"(got --store {args.store!r}, --episode {args.episode!r})")
+    with ResultStore(args.store) as db:
+        record = db.record(args.episode, args.config)
+    record.save(args.out)
+    print(json.dumps({"file": args.out, "episode": args.episode,
+                      "policy": record.meta.get("policy"), "steps": record.robot_steps}))
     return 0
 
 
@@ -121,7 +140,8 @@ def _planners() -> list[str]:
 
 def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser("export", help="run one episode with a policy, write its record "
-                       "(about a second with a trivial policy or a baseline)")
+                       "(about a second with a trivial policy or a baseline); or write a "
+                       "stored episode's record (--store, --episode)")
     _verbose(e)
     e.add_argument("out", help="the EpisodeRecord JSON file to write")
     e.add_argument("--family", default="doorway", choices=FAMILIES,
@@ -138,6 +158,13 @@ def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
                    help="the robot's policy, from the policy registry (default: go_straight)")
     e.add_argument("--seed", type=_int_at_least(0), default=None,
                    help="seed of the episode (default: the scenario's)")
+    e.add_argument("--store", default=None,
+                   help="a result store of `crowdnav benchmark`: export a stored record instead "
+                        "of running an episode")
+    e.add_argument("--episode", default=None,
+                   help="the stored episode id, e.g. sicnav-p/orca/n3/doorway/test/17")
+    e.add_argument("--config", default=None,
+                   help="configuration hash (when the store holds several)")
     e.set_defaults(func=_cmd_export)
     s = sub.add_parser("scenarios", help="list scenario sets or save one as JSON")
     _verbose(s)
@@ -263,9 +290,10 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
 #: Subcommand groups; other modules (planners, experiments) append their own adders here.
 SUBCOMMANDS: list[Subcommand] = [_add_sim_commands, _add_planner_commands]
 
+from crowdnav.experiments.cli import add_experiment_commands  # noqa: E402
 from crowdnav.prediction.cli import add_predict_commands  # noqa: E402
 
-SUBCOMMANDS.append(add_predict_commands)
+SUBCOMMANDS += [add_experiment_commands, add_predict_commands]
 
 
 class _Parser(argparse.ArgumentParser):

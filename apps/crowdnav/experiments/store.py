@@ -1,0 +1,206 @@
+"""`ResultStore`: the benchmark's results in one SQLite file, one row per episode.
+
+A row holds the episode's identity (policy, simulator, N, family, split, scenario), the
+configuration hash, the seed, every `EpisodeMetrics` field as a column, the decision-time
+percentiles, the package version, and the full `EpisodeRecord` as zlib-compressed JSON (never
+pickle), so any metric can be recomputed later. An episode that raised is a row with status
+``"error"`` and its traceback. Each row is written in its own transaction: a killed run loses
+only the episodes in flight.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import zlib
+from collections.abc import Iterator, Mapping
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from crowdnav.sim.errors import SimulatorError
+from crowdnav.sim.metrics import EpisodeMetrics
+from crowdnav.sim.record import EpisodeRecord
+
+SCHEMA_VERSION = 1
+
+METRIC_COLUMNS = tuple(f.name for f in fields(EpisodeMetrics))
+"""One column per `EpisodeMetrics` field, named as the field."""
+_SQL_TYPES = {bool: "INTEGER", int: "INTEGER", float: "REAL"}
+
+IDENTITY_COLUMNS = ("policy", "sim", "humans", "family", "split", "scenario")
+"""What identifies an episode within one configuration."""
+TIMING_COLUMNS = ("decision_ms_p50", "decision_ms_p95", "decision_ms_max", "wall_s",
+                  "finished_at")
+"""Wall-clock measurements: the only columns that differ between two runs of one episode."""
+COLUMNS = (("episode_id", "config_hash") + IDENTITY_COLUMNS
+           + ("seed", "status", "error") + METRIC_COLUMNS + TIMING_COLUMNS
+           + ("version", "record"))
+
+
+class StoreError(SimulatorError):
+    """The store file is unreadable, corrupt, or from another configuration."""
+
+
+def episode_id(policy: str, sim: str, humans: int, family: str, split: str,
+               scenario: int) -> str:
+    """The episode's key within a configuration, e.g. ``sicnav-p/orca/n3/doorway/test/17``."""
+    return f"{policy}/{sim}/n{humans}/{family}/{split}/{scenario}"
+
+
+def pack_record(record: EpisodeRecord) -> bytes:
+    return zlib.compress(record.to_json().encode(), 6)
+
+
+def unpack_record(blob: bytes) -> EpisodeRecord:
+    return EpisodeRecord.from_json(zlib.decompress(blob).decode())
+
+
+def _column_type(name: str) -> str:
+    if name in METRIC_COLUMNS:
+        annotation = {f.name: f.type for f in fields(EpisodeMetrics)}[name]
+        for py, sql in _SQL_TYPES.items():
+            if str(annotation).startswith(py.__name__):
+                return sql
+        return "REAL"
+    return {"humans": "INTEGER", "scenario": "INTEGER", "seed": "INTEGER", "record": "BLOB",
+            "wall_s": "REAL"}.get(name, "REAL" if name.startswith("decision_ms") else "TEXT")
+
+
+class ResultStore:
+    """An SQLite result store (created on first use).
+
+    Args:
+        path: the store file.
+        config: the configuration of the runs written through this handle (a JSON-able
+            dict; see `crowdnav.experiments.benchmark.BenchmarkSpec.configuration`). A store
+            holding rows of another configuration is refused (StoreError) unless
+            ``append=True``; None opens it for reading only.
+    """
+
+    def __init__(self, path: str | Path, config: Mapping[str, Any] | None = None, *,
+                 append: bool = False) -> None:
+        self.path = Path(path)
+        if config is None and not self.path.is_file():
+            raise StoreError(f"store {str(self.path)!r} does not exist")
+        try:
+            self._db = sqlite3.connect(self.path, timeout=30.0)
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._create()
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"store {str(self.path)!r} is not a readable result store "
+                             f"({exc})") from None
+        self.config_hash: str | None = None
+        if config is not None:
+            self._bind(dict(config), append)
+
+    # --- set-up -------------------------------------------------------------------------------
+    def _create(self) -> None:
+        cols = ", ".join(f"{c} {_column_type(c)}" for c in COLUMNS)
+        with self._db:
+            self._db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+            self._db.execute(
+                "CREATE TABLE IF NOT EXISTS configs (config_hash TEXT PRIMARY KEY, "
+                "config TEXT NOT NULL, created_at TEXT NOT NULL)")
+            self._db.execute(f"CREATE TABLE IF NOT EXISTS episodes ({cols}, "
+                             "PRIMARY KEY (config_hash, episode_id))")
+            self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)",
+                             (str(SCHEMA_VERSION),))
+        (schema,) = self._db.execute("SELECT value FROM meta WHERE key = 'schema'").fetchone()
+        if schema != str(SCHEMA_VERSION):
+            raise StoreError(f"store {str(self.path)!r} has schema {schema}, this code reads "
+                             f"{SCHEMA_VERSION}")
+        have = [r[1] for r in self._db.execute("PRAGMA table_info(episodes)")]
+        if tuple(have) != COLUMNS:
+            raise StoreError(f"store {str(self.path)!r} has other columns than this code writes")
+
+    def _bind(self, config: dict, append: bool) -> None:
+        from .benchmark import config_hash  # the one definition of the hash
+
+        digest = config_hash(config)
+        known = [h for (h,) in self._db.execute("SELECT config_hash FROM configs")]
+        if known and digest not in known and not append:
+            raise StoreError(
+                f"store {str(self.path)!r} holds results of another configuration "
+                f"({', '.join(known)}; this run is {digest}); use another store or append "
+                "to it explicitly (--append)")
+        with self._db:
+            self._db.execute(
+                "INSERT OR IGNORE INTO configs VALUES (?, ?, datetime('now'))",
+                (digest, json.dumps(config, sort_keys=True)))
+        self.config_hash = digest
+
+    # --- writing ------------------------------------------------------------------------------
+    def done_ids(self) -> set[str]:
+        """Episode ids of this configuration already stored (finished or failed)."""
+        rows = self._db.execute("SELECT episode_id FROM episodes WHERE config_hash = ?",
+                                (self._require_hash(),))
+        return {r[0] for r in rows}
+
+    def write(self, row: Mapping[str, Any]) -> None:
+        """Insert one episode row (its own transaction); the columns are `COLUMNS`."""
+        unknown = set(row) - set(COLUMNS)
+        if unknown:
+            raise StoreError(f"unknown columns {sorted(unknown)}")
+        values = {c: row.get(c) for c in COLUMNS}
+        values["config_hash"] = self._require_hash()
+        marks = ", ".join("?" for _ in COLUMNS)
+        with self._db:
+            self._db.execute(f"INSERT INTO episodes VALUES ({marks})",
+                             [values[c] for c in COLUMNS])
+
+    def _require_hash(self) -> str:
+        if self.config_hash is None:
+            raise StoreError("this store handle was opened for reading (no configuration)")
+        return self.config_hash
+
+    # --- reading ------------------------------------------------------------------------------
+    def configs(self) -> dict[str, dict]:
+        """Configuration hash -> configuration, for every configuration in the store."""
+        return {h: json.loads(c) for h, c in self._db.execute(
+            "SELECT config_hash, config FROM configs ORDER BY created_at, config_hash")}
+
+    def rows(self, *, with_records: bool = False, config_hash: str | None = None,
+             status: str | None = None) -> Iterator[dict[str, Any]]:
+        """Episode rows as dicts ordered by identity (``record`` decoded to an
+        `EpisodeRecord` if `with_records`, else left out)."""
+        cols = [c for c in COLUMNS if with_records or c != "record"]
+        where, args = [], []
+        if config_hash is not None:
+            where.append("config_hash = ?")
+            args.append(config_hash)
+        if status is not None:
+            where.append("status = ?")
+            args.append(status)
+        sql = (f"SELECT {', '.join(cols)} FROM episodes"
+               + (f" WHERE {' AND '.join(where)}" if where else "")
+               + " ORDER BY config_hash, policy, sim, humans, family, split, scenario")
+        for values in self._db.execute(sql, args):
+            row = dict(zip(cols, values, strict=True))
+            if with_records and row["record"] is not None:
+                row["record"] = unpack_record(row["record"])
+            yield row
+
+    def record(self, episode: str, config_hash: str | None = None) -> EpisodeRecord:
+        """The stored record of episode id `episode` (StoreError naming it if absent)."""
+        hashes = [config_hash] if config_hash else list(self.configs())
+        found = [(h, blob) for h in hashes for (blob,) in self._db.execute(
+            "SELECT record FROM episodes WHERE config_hash = ? AND episode_id = ?",
+            (h, episode))]
+        if not found:
+            raise StoreError(f"no episode {episode!r} in store {str(self.path)!r}")
+        if len(found) > 1:
+            raise StoreError(f"episode {episode!r} is in {len(found)} configurations "
+                             f"({', '.join(h for h, _ in found)}); name one")
+        if found[0][1] is None:
+            raise StoreError(f"episode {episode!r} failed; it has no record")
+        return unpack_record(found[0][1])
+
+    def close(self) -> None:
+        self._db.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

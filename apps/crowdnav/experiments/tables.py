@@ -1,0 +1,167 @@
+"""Tables I and II of the paper from a result store: one row per (policy, simulator, N, family)
+with the success rate, average navigation time, collision and frozen frequencies, plus time
+too close, path deviation and decision-time columns (``crowdnav tables``).
+
+Definitions (the paper's, Sec. V-A): success rate over the episodes; navigation time averaged
+over the successful episodes; collision and frozen frequencies are the ratios of robot steps in
+collision / frozen to all robot steps of all episodes (pooled, `crowdnav.sim.metrics.summarize`).
+Failed episodes (status "error") are counted in ``errors`` and left out of every metric.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crowdnav.sim.metrics import EpisodeMetrics, summarize
+
+from .store import METRIC_COLUMNS
+
+POLICY_LABELS = {
+    "sicnav-p": "SICNav-p", "sicnav-np": "SICNav-np", "mpc-cvmm": "MPC-CVMM",
+    "orca": "ORCA (holonomic)", "sarl": "SARL", "rgl": "RGL", "dwa": "DWA",
+}  # fmt: skip
+"""Display names, in the paper's row order; other policies follow by name."""
+SIM_LABELS = {"orca": "ORCA humans", "sfm": "SFM humans"}
+FORMATS = ("markdown", "csv", "latex", "json")
+JSON_KEYS = ("policy", "sim", "humans", "family", "episodes", "success_rate", "nav_time",
+             "collision_freq", "frozen_freq")
+"""The keys of ``crowdnav tables --format json``."""
+COLUMNS = JSON_KEYS + ("errors", "time_too_close", "path_deviation", "decision_ms_p50",
+                       "decision_ms_p95")
+HEADERS = {
+    "policy": "Approach", "sim": "Humans", "humans": "N", "family": "Family",
+    "episodes": "Episodes", "success_rate": "Success Rate", "nav_time": "Avg Nav Time (s)",
+    "collision_freq": "Collision Freq.", "frozen_freq": "Frozen Freq.", "errors": "Errors",
+    "time_too_close": "Time too close (s)", "path_deviation": "Path dev. (m)",
+    "decision_ms_p50": "Decision ms (median)", "decision_ms_p95": "Decision ms (p95)",
+}  # fmt: skip
+
+
+def policy_order(name: str) -> tuple[int, str]:
+    labels = list(POLICY_LABELS)
+    return (labels.index(name) if name in labels else len(labels), name)
+
+
+def row_metrics(row: Mapping[str, Any]) -> EpisodeMetrics:
+    """The `EpisodeMetrics` of a stored row (its metric columns)."""
+    values = {c: row[c] for c in METRIC_COLUMNS}
+    values["success"] = bool(values["success"])
+    return EpisodeMetrics(**values)
+
+
+def summary_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One summary per (policy, sim, humans, family), ordered by family, sim, N, policy."""
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        key = (row["family"], row["sim"], row["humans"], row["policy"])
+        groups.setdefault(key, []).append(row)
+    out = []
+    for (family, sim, humans, policy) in sorted(
+            groups, key=lambda k: (k[0], k[1], k[2], policy_order(k[3]))):
+        group = groups[(family, sim, humans, policy)]
+        ok = [r for r in group if r["status"] == "ok"]
+        pooled = summarize([row_metrics(r) for r in ok]) if ok else None
+        get = lambda attr: getattr(pooled, attr) if pooled else None  # noqa: B023
+        out.append({
+            "policy": policy, "sim": sim, "humans": humans, "family": family,
+            "episodes": len(ok),
+            "success_rate": get("success_rate"),
+            "nav_time": get("mean_navigation_time"),
+            "collision_freq": get("collision_frequency"),
+            "frozen_freq": get("frozen_frequency"),
+            "errors": len(group) - len(ok),
+            "time_too_close": _mean([r["time_too_close"] for r in ok]),
+            "path_deviation": _mean([r["mean_path_deviation"] for r in ok]),
+            "decision_ms_p50": _median([r["decision_ms_p50"] for r in ok]),
+            "decision_ms_p95": _median([r["decision_ms_p95"] for r in ok]),
+        })  # fmt: skip
+    return out
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def _median(values: Sequence[float | None]) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
+def _cell(key: str, value: Any) -> str:
+    if value is None:
+        return "-"
+    if key == "policy":
+        return POLICY_LABELS.get(value, value)
+    if key == "sim":
+        return SIM_LABELS.get(value, value)
+    if isinstance(value, float):
+        if key.startswith("decision_ms"):
+            return f"{value:.1f}"
+        return f"{value:.2f}" if key in ("success_rate", "nav_time", "time_too_close") \
+            else f"{value:.3f}"
+    return str(value)
+
+
+def render(summaries: Sequence[Mapping[str, Any]], fmt: str = "markdown") -> str:
+    """The summaries as text in `fmt` (one of `FORMATS`)."""
+    from crowdnav.sim.validation import require_choice
+
+    require_choice("format", fmt, FORMATS)
+    if fmt == "json":
+        return json.dumps([{k: s[k] for k in JSON_KEYS} for s in summaries], indent=1)
+    if fmt == "csv":
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        for s in summaries:
+            writer.writerow({k: s[k] for k in COLUMNS})
+        return buf.getvalue()
+    parts = []
+    for (family, sim), block in _blocks(summaries):
+        title = f"{family}, {SIM_LABELS.get(sim, sim)}"
+        cols = [c for c in COLUMNS if c not in ("sim", "family")]
+        if fmt == "markdown":
+            lines = [f"### {title}", "", "| " + " | ".join(HEADERS[c] for c in cols) + " |",
+                     "|" + "|".join("---" for _ in cols) + "|"]
+            lines += ["| " + " | ".join(_cell(c, s[c]) for c in cols) + " |" for s in block]
+            parts.append("\n".join(lines))
+        else:
+            lines = [f"% {title}", "\\begin{tabular}{|l|" + "c|" * (len(cols) - 1) + "}",
+                     "\\hline", " & ".join(HEADERS[c] for c in cols) + " \\\\", "\\hline"]
+            lines += [" & ".join(_latex(_cell(c, s[c])) for c in cols) + " \\\\"
+                      for s in block]
+            lines += ["\\hline", "\\end{tabular}"]
+            parts.append("\n".join(lines))
+    return "\n\n".join(parts) + "\n"
+
+
+def _latex(text: str) -> str:
+    return text.replace("%", "\\%").replace("_", "\\_").replace("&", "\\&")
+
+
+def _blocks(summaries: Sequence[Mapping[str, Any]]):
+    keys: list[tuple] = []
+    for s in summaries:
+        if (s["family"], s["sim"]) not in keys:
+            keys.append((s["family"], s["sim"]))
+    return [(k, [s for s in summaries if (s["family"], s["sim"]) == k]) for k in keys]
+
+
+def write_tables(summaries: Sequence[Mapping[str, Any]], out_dir: str | Path) -> dict[str, str]:
+    """Write tables.md, tables.csv and tables.tex into `out_dir`; returns format -> path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for fmt, name in (("markdown", "tables.md"), ("csv", "tables.csv"), ("latex", "tables.tex")):
+        path = out / name
+        path.write_text(render(summaries, fmt))
+        files[fmt] = str(path)
+    return files
