@@ -14,9 +14,10 @@ from crowdnav.sim.metrics import EpisodeMetrics, SetSummary, episode_metrics, su
 from crowdnav.sim.observation import Observation, observation_space
 from crowdnav.sim.record import EpisodeRecord, RecordBuilder, RecordError
 from crowdnav.sim.registration import ENV_IDS, register_envs
-from crowdnav.sim.scenario import Scenario, ScenarioSet
 from crowdnav.sim.scenarios import (
     DoorwayParams,
+    Scenario,
+    ScenarioSet,
     generate,
     generate_circle_crossing,
     generate_doorway,

@@ -31,11 +31,12 @@ from crowdnav.sim.config import SimConfig
 from crowdnav.sim.errors import ConfigError, ScenarioError, SimulatorError
 from crowdnav.sim.humans import HumanModel
 from crowdnav.sim.observation import observation_space
-from crowdnav.sim.scenario import Scenario, ScenarioSet
 from crowdnav.sim.scenarios import (
     FAMILIES,
     SPLIT_SIZES,
     SPLITS,
+    Scenario,
+    ScenarioSet,
     generate,
     get_scenario_set,
     train_split_size,

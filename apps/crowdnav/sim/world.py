@@ -21,7 +21,7 @@ from crowdnav.sim.geometry import free_moves, move_with_walls
 from crowdnav.sim.humans import HumanContext, HumanModel, make_human_model
 from crowdnav.sim.humans.goals import advance_waypoints, door_gates, preferred_velocities
 from crowdnav.sim.metrics import goal_distance, reached_goal
-from crowdnav.sim.scenario import Scenario
+from crowdnav.sim.scenarios.base import Scenario
 
 
 @dataclass

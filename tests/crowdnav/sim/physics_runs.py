@@ -9,7 +9,7 @@ from crowdnav.sim import SimConfig, World
 from crowdnav.sim.geometry import point_segment_distance
 from crowdnav.sim.humans import HumanModel
 from crowdnav.sim.policies import go_to_goal_and_stop
-from crowdnav.sim.scenario import Scenario
+from crowdnav.sim.scenarios import Scenario
 
 
 @dataclass(frozen=True)

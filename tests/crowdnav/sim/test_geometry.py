@@ -75,7 +75,7 @@ def test_free_move_shortcuts_change_nothing(monkeypatch):
     """Skipping segments out of reach (and whole free moves) gives bit-for-bit the exact result."""
     from crowdnav.sim import geometry
     from crowdnav.sim.geometry import free_moves, move_with_walls
-    from crowdnav.sim.scenarios import doorway_walls
+    from crowdnav.sim.scenarios.doorway import doorway_walls
 
     segments, _ = doorway_walls()
     rng = np.random.default_rng(3)

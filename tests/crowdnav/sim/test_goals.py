@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from crowdnav.sim import SFMHumans, SimConfig, World, generate
 from crowdnav.sim.humans.goals import advance_waypoints, door_gates, preferred_velocities
-from crowdnav.sim.scenarios import doorway_walls
+from crowdnav.sim.scenarios.doorway import doorway_walls
 
 DOOR = np.array([[0.0, 0.0]])
 SEGMENTS, KINDS = doorway_walls()

@@ -8,8 +8,8 @@ import logging
 import numpy as np
 import pytest
 from crowdnav.sim import ORCAHumans, SFMHumans, SimConfig, World, generate
-from crowdnav.sim.scenario import Scenario
-from crowdnav.sim.scenarios import HUMAN_RADIUS, doorway_walls
+from crowdnav.sim.scenarios import Scenario
+from crowdnav.sim.scenarios.doorway import HUMAN_RADIUS, doorway_walls
 from physics_runs import run_humans
 from rvo_adapter import rvo2_velocities
 

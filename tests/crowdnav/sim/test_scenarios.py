@@ -8,14 +8,9 @@ import math
 import numpy as np
 import pytest
 from crowdnav.sim import CrowdNavEnv, Scenario, ScenarioError, ScenarioSet, SimConfig, World
-from crowdnav.sim.doorway import DOORWAY_ROBOT_GOAL, door_target, draw_doorway_humans
 from crowdnav.sim.errors import ConfigError
 from crowdnav.sim.geometry import point_segment_distance
 from crowdnav.sim.scenarios import (
-    DOORWAY_ROBOT_START,
-    HUMAN_CLEARANCE,
-    HUMAN_RADIUS,
-    ROBOT_CLEARANCE,
     SPLIT_SIZES,
     blocked_goal,
     compute_digests,
@@ -29,6 +24,15 @@ from crowdnav.sim.scenarios import (
     register_scenario_set,
     scenario_seed,
     scenario_set,
+)
+from crowdnav.sim.scenarios.doorway import (
+    DOORWAY_ROBOT_GOAL,
+    DOORWAY_ROBOT_START,
+    HUMAN_CLEARANCE,
+    HUMAN_RADIUS,
+    ROBOT_CLEARANCE,
+    door_target,
+    draw_doorway_humans,
 )
 
 

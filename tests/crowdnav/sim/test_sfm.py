@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from crowdnav.sim import SimConfig
 from crowdnav.sim.humans import HumanContext, SFMHumans, SFMParams
-from crowdnav.sim.scenarios import doorway_walls
+from crowdnav.sim.scenarios.doorway import doorway_walls
 
 DT = 0.25
 KI, A, B = 1.0, 3.0, 0.18

@@ -276,3 +276,12 @@ class ScenarioSet:
     def load(cls, path: str | Path) -> ScenarioSet:
         return cls.from_dict(json.loads(Path(path).read_text()))
 
+
+def uniform_draw(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
+    """U(lo, hi) from rng.random() (stable across numpy versions)."""
+    lo, hi = bounds
+    return lo + (hi - lo) * float(rng.random())
+
+
+def scenario_rng(seed: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(seed))

@@ -29,6 +29,7 @@ ORCA humans relax onto their targets, Social-Force humans walk at full speed).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,7 +38,8 @@ from crowdnav.crowd_rules import door_target as crowd_door_target
 from crowdnav.robot import DEFAULT_RADIUS as ROBOT_RADIUS
 from crowdnav.sim.errors import ConfigError, ScenarioError
 from crowdnav.sim.geometry import point_segment_distance
-from crowdnav.sim.scenario import Scenario
+from crowdnav.sim.scenarios.base import Scenario, scenario_rng, uniform_draw
+from crowdnav.sim.validation import require_nonnegative, require_positive
 
 # --- Geometry (shared by every doorway family) ------------------------------------------------
 CORRIDOR_HALF_WIDTH = 1.0
@@ -213,4 +215,96 @@ def generate_doorway(seed: int, n_humans: int) -> Scenario:
         human_head_start_steps=HEAD_START_STEPS,
         seed=seed,
         meta={"family": "doorway"},
+    )
+
+
+# --- Doorway head-on (our stress test: most humans walk against the robot) -------------------
+P_TOWARDS_ROBOT = 0.85
+"""Probability that a human walks towards the robot (from +y to -y)."""
+HUMAN_START_Y = (0.8, 3.5)
+HUMAN_GOAL_Y = (-3.5, -0.8)
+"""Start/goal y ranges of a human walking towards the robot (mirrored for the others)."""
+HUMAN_X = (-0.65, 0.65)
+HUMAN_CLEARANCE = 0.1
+"""Starts are rejected closer than 2 r + HUMAN_CLEARANCE to another human's start."""
+ROBOT_CLEARANCE = 0.5
+"""Starts are rejected closer than r + ROBOT_CLEARANCE to the robot's start."""
+MAX_SAMPLING_ATTEMPTS = 10_000
+
+
+@dataclass(frozen=True)
+class DoorwayParams:
+    """Parameters of the head-on doorway generator (`generate_doorway_headon`)."""
+
+    human_radius: float = HUMAN_RADIUS
+    p_towards_robot: float = P_TOWARDS_ROBOT
+    human_clearance: float = HUMAN_CLEARANCE
+    robot_clearance: float = ROBOT_CLEARANCE
+    robot_radius: float = ROBOT_RADIUS
+    separate_goals: bool = True
+    """Also keep goals 2 r + clearance apart, so that every human can reach its goal."""
+
+    def __post_init__(self) -> None:
+        require_positive("human_radius", self.human_radius)
+        require_nonnegative("human_clearance", self.human_clearance)
+        require_nonnegative("robot_clearance", self.robot_clearance)
+        require_positive("robot_radius", self.robot_radius)
+        p = require_nonnegative("p_towards_robot", self.p_towards_robot)
+        if p > 1.0:
+            raise ConfigError(f"p_towards_robot must be in [0, 1], got {self.p_towards_robot!r}")
+
+
+def generate_doorway_headon(
+    seed: int, n_humans: int, params: DoorwayParams | None = None
+) -> Scenario:
+    """Head-on doorway scenario from `seed`: every human crosses the door, 85 % of them against
+    the robot, no head start. Per human, in order: direction (rng.random() < p_towards_robot),
+    then start (x, y) redrawn until clear of earlier starts and the robot, then goal (x, y)
+    (redrawn until clear of earlier goals if `separate_goals`), then speed."""
+    params = params or DoorwayParams()
+    if n_humans < 0:
+        raise ConfigError(f"n_humans must be >= 0, got {n_humans!r}")
+    rng = scenario_rng(seed)
+    r = params.human_radius
+    starts: list[tuple[float, float]] = []
+    goals: list[tuple[float, float]] = []
+    speeds: list[float] = []
+    min_human = 2.0 * r + params.human_clearance
+    min_robot = r + params.robot_clearance
+    for i in range(n_humans):
+        sign = 1.0 if float(rng.random()) < params.p_towards_robot else -1.0
+        for _ in range(MAX_SAMPLING_ATTEMPTS):
+            start = (uniform_draw(rng, HUMAN_X), sign * uniform_draw(rng, HUMAN_START_Y))
+            if not (near_any(start, starts, min_human)
+                    or near_any(start, [DOORWAY_ROBOT_START], min_robot)):
+                break
+        else:
+            raise ScenarioError(f"seed {seed}: no valid start for human {i}; too crowded")
+        for _ in range(MAX_SAMPLING_ATTEMPTS):
+            goal = (uniform_draw(rng, HUMAN_X), sign * uniform_draw(rng, HUMAN_GOAL_Y))
+            if not params.separate_goals or not near_any(goal, goals, min_human):
+                break
+        else:
+            raise ScenarioError(f"seed {seed}: no valid goal for human {i}; too crowded")
+        starts.append(start)
+        goals.append(goal)
+        speeds.append(uniform_draw(rng, HUMAN_SPEED))
+    segments, kinds = doorway_walls()
+    door = np.array([[0.0, DOOR_Y]])
+    return Scenario(
+        name=f"doorway-headon-n{n_humans}-seed{seed}",
+        robot_start=DOORWAY_ROBOT_START,
+        robot_heading=ROBOT_START_HEADING,
+        robot_goal=DOORWAY_ROBOT_GOAL,
+        human_starts=np.array(starts).reshape(-1, 2),
+        human_goals=np.array(goals).reshape(-1, 2),
+        human_speeds=np.array(speeds),
+        human_radii=np.full(n_humans, r),
+        human_waypoints=tuple(door for _ in range(n_humans)),
+        obstacles=segments,
+        obstacle_kinds=kinds,
+        bounds=DOORWAY_BOUNDS,
+        waypoint_radius=DOOR_WAYPOINT_RADIUS,
+        seed=seed,
+        meta={"family": "doorway-headon"},
     )
