@@ -1,6 +1,9 @@
-"""From an observation to the MPC's numbers: doorway, route, carrot, human targets."""
+"""From an observation to the MPC's numbers: doorway, route, carrot, human targets, and the
+typed `PlannerScene` the model, warm start and certificate read."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -73,3 +76,32 @@ def human_targets(positions, goals, door) -> np.ndarray:
     for j, p in enumerate(np.asarray(positions, float).reshape(-1, 2)):
         out[j] = door_target(p, out[j], c, n)
     return out
+
+
+@dataclass(frozen=True)
+class PlannerScene:
+    """One planner call's view of the scene, humans in model order: the ORCA-modelled humans
+    first (``n_orca`` of them), then the constant-velocity ones.
+
+    human_p, human_v: (N, 2) positions and velocities (standing humans' velocities zeroed);
+    human_r: (N,) radii; segments: (M, 2, 2) walls; targets, speeds: (n_orca, 2) and (n_orca,)
+    the ORCA humans' targets and preferred speeds; order: observation index of each model
+    human; goal: the robot's carrot on its route.
+    """
+
+    human_p: np.ndarray
+    human_v: np.ndarray
+    human_r: np.ndarray
+    segments: np.ndarray
+    targets: np.ndarray
+    speeds: np.ndarray
+    order: tuple[int, ...]
+    goal: np.ndarray
+
+    @property
+    def n_orca(self) -> int:
+        return int(self.targets.shape[0])
+
+    @property
+    def n_humans(self) -> int:
+        return int(self.human_p.shape[0])

@@ -32,7 +32,7 @@ from crowdnav.sim.observation import Observation
 
 from .config import CONFIGURATIONS, PRESETS, PlannerConfig
 from .model import MPCModel, StructureKey, config_constants
-from .scene import carrot_on_route, find_doorway, human_targets, route
+from .scene import PlannerScene, carrot_on_route, find_doorway, human_targets, route
 from .solver import MPCCNLP, SolveOutcome
 from .warm_start import Rollout, certify, keeps_clearance
 
@@ -225,9 +225,10 @@ class SICNavPlanner:
         v_prev = float(o.robot_command[0])
         robot_state = np.array([*o.robot_position, o.robot_heading, v_prev])
         segs = o.obstacles.reshape(-1, 2, 2)
-        scene = {"human_p": hp[order], "human_v": hv[order], "human_r": o.human_radii[order],
-                 "segments": segs, "targets": targets[orca], "speeds": spd[orca],
-                 "order": order, "goal": goal_pt}
+        scene = PlannerScene(
+            human_p=hp[order], human_v=hv[order], human_r=o.human_radii[order], segments=segs,
+            targets=targets[orca].reshape(-1, 2), speeds=spd[orca], order=tuple(order),
+            goal=goal_pt)
         return key, robot_state, scene
 
     # --- planning ----------------------------------------------------------------------------
@@ -274,9 +275,9 @@ class SICNavPlanner:
         m, nlp = b.model, b.nlp
         lay = m.layout
         No = key.n_orca
-        p = lay.pack(robot_state, o.robot_velocity, scene["goal"], scene["human_p"][:No],
-                     scene["human_v"][:No], scene["targets"], scene["speeds"],
-                     scene["human_p"][No:], scene["human_v"][No:], scene["segments"])
+        p = lay.pack(robot_state, o.robot_velocity, scene.goal, scene.human_p[:No],
+                     scene.human_v[:No], scene.targets, scene.speeds,
+                     scene.human_p[No:], scene.human_v[No:], scene.segments)
         deadline = None if cfg.time_budget is None else t_start + cfg.time_budget
         # warm starts: the ORCA rollout, and the previous plan shifted by one step; the cheaper
         # feasible one starts the solve (in every mode: starting the real-time mode from the
@@ -318,7 +319,7 @@ class SICNavPlanner:
                 # the clearance the ORCA warm-start robot plans for (its radius is r +
                 # human_margin, to humans and walls alike; the MPC's soft obstacle_margin,
                 # which the rollout does not know, froze the robot at door panels)
-                if keeps_clearance(U, X, H, scene["human_r"], scene["segments"],
+                if keeps_clearance(U, X, H, scene.human_r, scene.segments,
                                    key.robot_radius, cfg.human_margin, self.limits, cfg.dt):
                     branch, w_use, UXH = c[0], c[1], (U, X, H)
                     break
@@ -334,7 +335,7 @@ class SICNavPlanner:
             return res
         U, X, H = UXH
         preds = np.zeros((o.n_humans, key.horizon, 2))
-        preds[scene["order"]] = H[:, 1:]
+        preds[list(scene.order)] = H[:, 1:]
         self._prev_controls, self._prev_key = U.copy(), key
         res = PlanResult(
             command=U[0].copy(), branch=branch, plan=X[1:, :2].copy(), controls=U,

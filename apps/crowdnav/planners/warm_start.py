@@ -31,6 +31,7 @@ from crowdnav.orca import (
 from crowdnav.robot import UnicycleLimits, holonomic_to_unicycle
 
 from .model import MPCModel, rows_function
+from .scene import PlannerScene
 
 HEADING_FRACTION = 0.99
 
@@ -99,7 +100,8 @@ class Rollout:
                 self._rows[id(ll)] = bl.BufferedFunction(rows_function(ll, self.n_lin))
         self._ll_of = [row[0].lower_level for row in model.handles]
 
-    def run(self, p: np.ndarray, scene: dict, controls: np.ndarray | None = None) -> np.ndarray:
+    def run(self, p: np.ndarray, scene: PlannerScene,
+            controls: np.ndarray | None = None) -> np.ndarray:
         """A feasible w: robot by `controls` (T, 2) where given (rows may be NaN: use the ORCA
         policy there), else the altered ORCA policy; humans by relaxed ORCA."""
         m, key, cfg, lim = self.model, self.model.key, self.model.cfg, self.model.limits
@@ -110,8 +112,8 @@ class Rollout:
         rpos, theta, v_prev = lay.robot_state(p)[0:2].copy(), *map(float, lay.robot_state(p)[2:4])
         rvel = lay.robot_velocity(p).copy()
         N = No + key.n_cv
-        hp = np.array(scene["human_p"], float).reshape(N, 2).copy()
-        hv = np.array(scene["human_v"], float).reshape(N, 2).copy()
+        hp = np.array(scene.human_p, float).reshape(N, 2).copy()
+        hv = np.array(scene.human_v, float).reshape(N, 2).copy()
         for t in range(T):
             # humans' relaxed ORCA at the state of step t (rows from the MPC's own model)
             if No:
@@ -127,7 +129,7 @@ class Rollout:
                     agent[j] = aj > 0.5
                 rows = RelaxedRows(normals, rho, agent, np.ones_like(agent))
                 pref = qs[0:2, :].T  # the "orca_rows" model: p = [v_pref, rows, v_max]
-                sol = solve_relaxed_rows(rows, pref, np.asarray(scene["speeds"], float),
+                sol = solve_relaxed_rows(rows, pref, np.asarray(scene.speeds, float),
                                          cfg.slack_penalty)
             # the robot
             target = lay.goal(p)
@@ -137,7 +139,7 @@ class Rollout:
                 wv = min(max(float(controls[t, 1]), -lim.w_max), lim.w_max)
             else:
                 v, wv = robot_orca_command(rpos, theta, v_prev, rvel, target, hp, hv,
-                                           scene["human_r"], scene["segments"], lim, cfg)
+                                           scene.human_r, scene.segments, lim, cfg)
             w[m.u_index[2 * t]], w[m.u_index[2 * t + 1]] = v, wv
             theta = theta + dt * wv
             rvel = v * np.array([math.cos(theta), math.sin(theta)])
@@ -223,7 +225,7 @@ def keeps_clearance(U: np.ndarray, X: np.ndarray, H: np.ndarray, human_radii: np
     return True
 
 
-def certify(m: MPCModel, w: np.ndarray, p: np.ndarray, scene: dict) -> float:
+def certify(m: MPCModel, w: np.ndarray, p: np.ndarray, scene: PlannerScene) -> float:
     """Largest |predicted - numeric relaxed-ORCA| human velocity over the plan (m/s); 0 when no
     human is ORCA-modelled."""
     key, cfg = m.key, m.cfg
@@ -231,13 +233,13 @@ def certify(m: MPCModel, w: np.ndarray, p: np.ndarray, scene: dict) -> float:
     if No == 0:
         return 0.0
     U, X, H = m.unpack(w, p)
-    segments = [np.asarray(s, float).reshape(2, 2) for s in scene["segments"]]
-    radii = np.concatenate([np.asarray(scene["human_r"], float),
+    segments = [np.asarray(s, float).reshape(2, 2) for s in scene.segments]
+    radii = np.concatenate([np.asarray(scene.human_r, float),
                             [key.robot_radius]]) + cfg.orca_radius_padding
-    targets = np.asarray(scene["targets"], float).reshape(No, 2)
-    speeds = np.asarray(scene["speeds"], float).reshape(No)
-    vmax = np.concatenate([np.asarray(scene["speeds"], float), np.ones(N - No + 1)])
-    hv = np.asarray(scene["human_v"], float).reshape(N, 2).copy()
+    targets = np.asarray(scene.targets, float).reshape(No, 2)
+    speeds = np.asarray(scene.speeds, float).reshape(No)
+    vmax = np.concatenate([np.asarray(scene.speeds, float), np.ones(N - No + 1)])
+    hv = np.asarray(scene.human_v, float).reshape(N, 2).copy()
     rv = m.layout.robot_velocity(p).copy()
     worst = 0.0
     for t in range(T):
