@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import bilevel as bl
 from crowdnav.orca.params import ORCA_RADIUS_PADDING, ORCA_TIME_HORIZON, ORCA_TIME_HORIZON_OBST
@@ -17,64 +17,92 @@ SOLVE_MODES = ("mpcc", "active_set", "realtime")
 MISSING_PRIVILEGED = ("error", "estimate")
 
 
+PARTS = ("model", "solver", "scene")
+"""What each `PlannerConfig` field is about: "model" (a constant of the symbolic MPC problem),
+"solver" (how it is solved), "scene" (how an observation becomes the problem's parameters:
+predictions, privileged information, estimates, neighbours, the warm start's robot policy)."""
+
+
+def _field(part: str, default: object, builds: bool, factory=None):
+    """A dataclass field with its part and whether it keys the built (compiled) structure."""
+    meta = {"part": part, "builds": builds}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _model(default: object):
+    return _field("model", default, True)  # every model constant is in the symbolic problem
+
+
+def _solver(default: object = None, *, builds: bool = False, factory=None):
+    return _field("solver", default, builds, factory)
+
+
+def _scene(default: object):
+    return _field("scene", default, False)
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Everything that parameterises the MPC (SI units, horizon in steps).
+    """Everything that parameterises the MPC (SI units, horizon in steps). Each field belongs
+    to one of `PARTS` (``fields_of(part)``); the fields marked ``builds`` key the cache of
+    built structures (`structure_fields`), so a change to any other field reuses the build.
 
     Cost ``sum_t e_t^T Q e_t + u_t^T R u_t + beta e_T^T Q e_T`` on the robot position error to
     the carrot point; soft collision constraints with penalty ``linear * s + quadratic * s^2``.
     """
 
-    dt: float = 0.25
-    horizon: int = 4
-    q_position: float = 1.0
+    dt: float = _model(0.25)
+    horizon: int = _model(4)
+    q_position: float = _model(1.0)
     """Q = diag(q, q, 0, 0) on (x, y, theta, v_prev)."""
-    beta: float = 100.0
-    r_v: float = 0.0
-    r_w: float = 0.1
-    carrot_speed: float = 0.9
+    beta: float = _model(100.0)
+    r_v: float = _model(0.0)
+    r_w: float = _model(0.1)
+    carrot_speed: float = _scene(0.9)
     """The carrot point is at most carrot_speed * horizon * dt ahead of the robot."""
-    human_margin: float = 0.03
+    human_margin: float = _model(0.03)
     """d_j = r_robot + r_human + human_margin."""
-    obstacle_margin: float = 0.05
+    obstacle_margin: float = _model(0.05)
     """Robot-segment clearance r_robot + obstacle_margin."""
-    penalty_linear: float = 100.0
-    penalty_quadratic: float = 1.0e5
+    penalty_linear: float = _model(100.0)
+    penalty_quadratic: float = _model(1.0e5)
     """Exact penalty ``a s + b s^2`` on the clearance slacks. The issue's example (10, 1e4) gave
     collision frequency 0.012 on the 50 doorway test scenarios (N = 3, default solve); (100,
     1e5) gave 0.0026 at the same success (1.0) and speed (median 84 vs 76 ms)."""
-    predictions: str = "orca"
+    predictions: str = _scene("orca")
     """"orca": relaxed-ORCA lower levels (SICNav); "cvmm": constant velocity (MPC-CVMM)."""
-    privileged: bool = True
+    privileged: bool = _scene(True)
     """SICNav-p: true human goals and speeds (passed in); False: SICNav-np estimates."""
-    missing_privileged: str = "error"
+    missing_privileged: str = _scene("error")
     """SICNav-p called without the human goals or preferred speeds: "error" raises a
     ValueError naming what is missing; "estimate" uses SICNav-np's estimates for what is missing
     (goals ``p + goal_lookahead * v``, speed ``assumed_speed``)."""
-    goal_lookahead: float = 2.0
+    goal_lookahead: float = _scene(2.0)
     """SICNav-np goal estimate p + goal_lookahead * v (s); the original's 2 s (3 s before)."""
-    assumed_speed: float = 0.5
+    assumed_speed: float = _scene(0.5)
     """SICNav-np preferred and maximum speed (m/s), the original's ``human_v_max_assumption``
     (1.5 before); also the speed SICNav-p uses when the true speed is unknown."""
-    interactive_neighbours: int | None = None
+    interactive_neighbours: int | None = _scene(None)
     """Model only the K nearest humans with ORCA lower levels, the rest with CVMM."""
     # --- human ORCA model (defaults: `crowdnav.orca.params`, as the simulated ORCA humans) ---
-    orca_time_horizon: float = ORCA_TIME_HORIZON
-    orca_time_horizon_obst: float = ORCA_TIME_HORIZON_OBST
-    orca_radius_padding: float = ORCA_RADIUS_PADDING
+    orca_time_horizon: float = _model(ORCA_TIME_HORIZON)
+    orca_time_horizon_obst: float = _model(ORCA_TIME_HORIZON_OBST)
+    orca_radius_padding: float = _model(ORCA_RADIUS_PADDING)
     """Added to every radius in the ORCA model, as the simulated ORCA humans do."""
-    human_pref_rule: str = "arrive"
+    human_pref_rule: str = _model("arrive")
     """How the modelled humans approach their targets (`crowd_rules.preferred_velocity`): "arrive"
     (full speed, landing on the target in one step) or "relax" (the simulated ORCA humans'
     rule in the doorway family: the offset itself once within the preferred speed)."""
-    slack_penalty: float = 100.0
+    slack_penalty: float = _model(100.0)
     """Relaxed-ORCA slack penalty M of the lower levels (and of the certificate's numeric
     solve). Smaller than the ORCA module's 1e6 default: agent-row multipliers are 2 M xi, and
     with 1e6 they reach 1e5 in contact states, which wrecks the MPCC's conditioning."""
-    robot_orca_time_horizon: float = 1.0
+    robot_orca_time_horizon: float = _scene(1.0)
     """Time horizon of the robot's own ORCA policy in the warm start."""
     # --- solver ---
-    solve_mode: str = "realtime"
+    solve_mode: str = _solver("realtime")
     """Which solve comes first (`SOLVE_MODES`). "realtime" (default): Gauss-Newton SQP
     iterations on the warm start's lower-level branch (`bilevel.MPCCSolver.solve_realtime`),
     re-branched up to ``active_set_rounds`` times, IPOPT's branch solve when they do not
@@ -84,50 +112,50 @@ class PlannerConfig:
     IPOPT on the branch first (a branch-local answer, exact complementarity), then the penalty
     MPCC. With ``fallback_solve`` the second solve runs when the first fails, before the
     cascade falls back to the warm start."""
-    fallback_solve: bool = True
-    realtime_iterations: int = 8
+    fallback_solve: bool = _solver(True)
+    realtime_iterations: int = _solver(8)
     """SQP iterations per call (and per re-branching round) at most in the real-time mode."""
-    realtime_dual_tol: float = 1e-4
+    realtime_dual_tol: float = _solver(1e-4)
     """Scaled dual residual of a converged real-time answer (its primal residual must be within
     ``tol``): the level IPOPT accepts here as "acceptable" (``100 * tol``)."""
-    active_set_rounds: int = 2
+    active_set_rounds: int = _solver(2)
     """Re-branching rounds after the first branch solve, in the real-time and active-set modes
     (`bilevel.ActiveSetSolver.rebranch`: biactive pairs whose fixed side's multiplier says it
     wants to grow switch sides). Without them the real-time mode froze more at N = 5 (mean
     navigation time 6.35 s against 5.63 s with 2 rounds and 5.42 s for "mpcc")."""
-    strategy: str = "penalty"
-    backend: str = "ipopt"
-    sigma: tuple[float, ...] = (1e-3,)
+    strategy: str = _solver("penalty", builds=True)
+    backend: str = _solver("ipopt", builds=True)
+    sigma: tuple[float, ...] = _solver((1e-3,), builds=True)
     """Relaxation values tried in order (a warm-started homotopy that starts small); for
     "penalty" sigma = 1 / penalty weight on sum G_i H_i."""
-    comp_tol: float = 1e-3
+    comp_tol: float = _solver(1e-3, builds=True)
     """Largest natural complementarity residual of an accepted plan (the certificate then
     checks the predictions themselves)."""
-    tol: float = 1e-6
-    max_iter: int = 200
-    time_budget: float | None = None
+    tol: float = _solver(1e-6, builds=True)
+    max_iter: int = _solver(200, builds=True)
+    time_budget: float | None = _solver(None, builds=True)
     """Seconds per planner call (None: no budget). Every solve gets the call's deadline (start
     + budget) and IPOPT stops at the first iteration past it; a late answer is not used. A call
     overruns by about one solver iteration (docs/planner.md); the call that builds a structure
     is not bounded."""
-    obstacle_range_cutoff: bool = False
+    obstacle_range_cutoff: bool = _model(False)
     """Model RVO2's obstacle range (segments beyond ``tau_obst v_max + r`` add no line): exact,
     but the rows jump there. False keeps the lines (continuous, an approximation the
     certificate checks)."""
-    side_slacks: bool = True
+    side_slacks: bool = _solver(True, builds=True)
     """Lift the lower levels' primal sides G = -g to slacks s >= 0 (``with_side_slacks``): the
     penalty products s * lam stay nonnegative along IPOPT's path."""
-    compile: bool = True
+    compile: bool = _solver(True, builds=True)
     """Compile the ORCA half-plane kernels' value, Jacobian and Hessian to C with gcc (once per
     (tau, dt): cached on disk, shared by every structure); falls back to CasADi's VM with a
     warning when gcc is missing or fails."""
-    cache_dir: str | None = None
-    certify: bool = True
+    cache_dir: str | None = _scene(None)
+    certify: bool = _solver(True)
     """Check every accepted plan against the numeric relaxed ORCA (cheap: T batched solves)."""
-    certify_tol: float = 1e-3
-    force: str | None = None
+    certify_tol: float = _solver(1e-3)
+    force: str | None = _scene(None)
     """Test hook: "failure" makes every solve fail, "timeout" makes every solve late."""
-    nlp_options: dict = field(default_factory=dict)
+    nlp_options: dict = _solver(builds=True, factory=dict)
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> ValueError:
@@ -178,6 +206,23 @@ class PlannerConfig:
 
     def with_(self, **changes) -> PlannerConfig:
         return replace(self, **changes)
+
+    def part(self, name: str) -> dict:
+        """The fields of part `name` (one of `PARTS`) and their values."""
+        return {f: getattr(self, f) for f in fields_of(name)}
+
+
+def fields_of(part: str) -> tuple[str, ...]:
+    """Names of the `PlannerConfig` fields of `part` (one of `PARTS`), in declaration order."""
+    if part not in PARTS:
+        raise ValueError(f"part must be one of {PARTS}, got {part!r}")
+    return tuple(f.name for f in fields(PlannerConfig) if f.metadata["part"] == part)
+
+
+def structure_fields(part: str) -> tuple[str, ...]:
+    """The fields of `part` that key the built structure (model constants, NLP build options)."""
+    return tuple(f.name for f in fields(PlannerConfig)
+                 if f.metadata["part"] == part and f.metadata["builds"])
 
 
 def sicnav_p(**changes) -> PlannerConfig:

@@ -37,7 +37,7 @@ from crowdnav.crowd_rules import preferred_velocity
 from crowdnav.orca.lower_level import agent_row_kernel, segment_row_kernel
 from crowdnav.robot import UnicycleLimits
 
-from .config import PlannerConfig
+from .config import PlannerConfig, structure_fields
 
 
 @dataclass(frozen=True)
@@ -60,11 +60,9 @@ class StructureKey:
 
 
 def config_constants(cfg: PlannerConfig) -> tuple:
-    """The config fields that enter the symbolic problem."""
-    return (cfg.dt, cfg.q_position, cfg.beta, cfg.r_v, cfg.r_w, cfg.human_margin,
-            cfg.obstacle_margin, cfg.penalty_linear, cfg.penalty_quadratic,
-            cfg.orca_time_horizon, cfg.orca_time_horizon_obst, cfg.orca_radius_padding,
-            cfg.slack_penalty, cfg.obstacle_range_cutoff, cfg.human_pref_rule)
+    """The model constants that enter the symbolic problem (`structure_fields("model")`; the
+    horizon is a `StructureKey` field of its own)."""
+    return tuple(getattr(cfg, f) for f in structure_fields("model") if f != "horizon")
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ import bilevel as bl
 from crowdnav.robot import UnicycleLimits
 from crowdnav.sim.observation import Observation
 
-from .config import CONFIGURATIONS, PRESETS, PlannerConfig
+from .config import CONFIGURATIONS, PRESETS, PlannerConfig, structure_fields
 from .model import MPCModel, StructureKey, config_constants
 from .scene import PlannerScene, carrot_on_route, find_doorway, human_targets, route
 from .solver import MPCCNLP, SolveOutcome
@@ -91,9 +91,8 @@ CACHE_SIZE = 16
 
 
 def _built(key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits) -> _Built:
-    ck = (key, cfg.strategy, cfg.backend, cfg.compile, cfg.side_slacks, cfg.tol, cfg.max_iter,
-          cfg.time_budget, cfg.sigma, cfg.comp_tol,
-          repr(sorted(cfg.nlp_options.items())))
+    build = cfg.part("solver")
+    ck = (key, *(repr(build[f]) for f in structure_fields("solver")))
     if ck in _CACHE:
         _CACHE.move_to_end(ck)
         return _CACHE[ck]

@@ -43,3 +43,39 @@ def test_human_pref_rule_is_validated():
     assert PlannerConfig().human_pref_rule == "arrive"
     with pytest.raises(ValueError, match="human_pref_rule"):
         PlannerConfig(human_pref_rule="teleport")
+
+
+def test_every_field_has_one_part_and_the_build_key_follows_from_them():
+    from dataclasses import fields
+
+    from crowdnav.planners.config import PARTS, fields_of, structure_fields
+
+    names = [f.name for f in fields(PlannerConfig)]
+    parts = [fields_of(p) for p in PARTS]
+    assert sorted(sum(parts, ())) == sorted(names)  # each field in exactly one part
+    assert set(structure_fields("model")) == set(fields_of("model"))
+    assert structure_fields("scene") == ()
+    assert {"strategy", "sigma", "nlp_options"} <= set(structure_fields("solver"))
+    assert "solve_mode" not in structure_fields("solver")  # chosen per call, no rebuild
+    assert PlannerConfig().part("scene")["assumed_speed"] == 0.5
+    with pytest.raises(ValueError, match="part must be one of .* got 'costs'"):
+        fields_of("costs")
+
+
+def test_only_structure_fields_rebuild(monkeypatch):
+    import gymnasium as gym
+    from crowdnav.planners import sicnav
+
+    env = gym.make("crowdnav/Doorway-v0", humans=3, split="test")
+    obs, info = env.reset(options={"scenario": 0})
+    monkeypatch.setattr(sicnav, "_CACHE", type(sicnav._CACHE)())
+
+    def built(**changes):
+        make_planner("sicnav-p", **changes)(obs, info)
+        return len(sicnav._CACHE)
+
+    assert built() == 1
+    assert built(solve_mode="active_set", certify=False, goal_lookahead=3.0) == 1
+    assert built(carrot_speed=0.5, realtime_iterations=3) == 1
+    assert built(r_w=0.2) == 2  # a model constant: a new symbolic problem
+    assert built(max_iter=50) == 3  # an NLP build option
