@@ -27,6 +27,7 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 from functools import lru_cache
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -118,89 +119,119 @@ class MPCModel:
 
     def __init__(self, key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits):
         self.key, self.cfg, self.limits = key, cfg, limits
-        T, No, Nc, S = key.horizon, key.n_orca, key.n_cv, key.n_segments
-        N = No + Nc
-        dt = cfg.dt
-        self.layout = ParameterLayout(No, Nc, S)
-        prob = bl.BilevelProblem(name=f"sicnav_{key.digest()}")
-        self.problem = prob
-        P = prob.parameter("P", self.layout.size)
-        x0, vr0, goal = P[0:4], P[4:6], P[6:8]
+        self.layout = ParameterLayout(key.n_orca, key.n_cv, key.n_segments)
+        self.problem = bl.BilevelProblem(name=f"sicnav_{key.digest()}")
+        # the phases declare in this order (variables, robot, humans, costs): the decision
+        # vector and the constraint rows keep one layout
+        par = self._parameters()
+        var = self._variables()
+        robot = self._robot(par, var)
+        humans = self._humans(par, var, robot)
+        self.objective = self._costs(par, var, robot, humans)
+        self.problem.minimize(self.objective)
+        self._index_maps(var)
+        self._helpers(par, var, robot, humans)
+
+    # --- the declared problem ------------------------------------------------------------------
+    def _parameters(self) -> SimpleNamespace:
+        """Named slices of the one parameter vector P (layout: `ParameterLayout`)."""
+        No, Nc, S = self.key.n_orca, self.key.n_cv, self.key.n_segments
+        P = self.problem.parameter("P", self.layout.size)
+        par = SimpleNamespace(P=P, x0=P[0:4], vr0=P[4:6], goal=P[6:8], h_p=[], h_v=[],
+                              h_tgt=[], h_spd=[], c_p=[], c_v=[])
         off = 8
-        h_p, h_v, h_tgt, h_spd = [], [], [], []
         for _ in range(No):
-            h_p.append(P[off:off + 2])
-            h_v.append(P[off + 2:off + 4])
-            h_tgt.append(P[off + 4:off + 6])
-            h_spd.append(P[off + 6])
+            par.h_p.append(P[off:off + 2])
+            par.h_v.append(P[off + 2:off + 4])
+            par.h_tgt.append(P[off + 4:off + 6])
+            par.h_spd.append(P[off + 6])
             off += 7
-        c_p, c_v = [], []
         for _ in range(Nc):
-            c_p.append(P[off:off + 2])
-            c_v.append(P[off + 2:off + 4])
+            par.c_p.append(P[off:off + 2])
+            par.c_v.append(P[off + 2:off + 4])
             off += 4
-        segs = [P[off + 4 * i: off + 4 * i + 4] for i in range(S)]
-        lim = limits
+        par.segs = [P[off + 4 * i: off + 4 * i + 4] for i in range(S)]
+        return par
+
+    def _variables(self) -> SimpleNamespace:
+        """Controls, clearance slacks and the lifted states. Multiple shooting: robot state,
+        robot velocity and ORCA-human positions at t = 1..T are variables tied by equality
+        rows, so every ORCA half-plane's arguments are a few variables (the half-planes are
+        `bilevel` kernels)."""
+        prob, lim, key = self.problem, self.limits, self.key
+        T, No, S = key.horizon, key.n_orca, key.n_segments
+        N = No + key.n_cv
         u = prob.variable("u", 2 * T, lb=[lim.v_min, -lim.w_max] * T,
                           ub=[lim.v_max, lim.w_max] * T)
         self.u = u
-        n_hs = N * T
-        s_h = prob.variable("s_h", n_hs, lb=0.0) if n_hs else None
-        s_o = prob.variable("s_o", S * T, lb=0.0) if S else None
-        # multiple shooting: robot state, robot velocity and ORCA-human positions at
-        # t = 1..T are variables tied by equality rows, so every ORCA half-plane's arguments
-        # are a few variables (the half-planes are `bilevel` kernels, see below)
-        X_l = prob.variable("x_robot", 3 * T)
-        V_l = prob.variable("v_robot", 2 * T)
-        P_l = prob.variable("p_humans", 2 * No * T) if No else None
+        return SimpleNamespace(
+            u=u,
+            s_h=prob.variable("s_h", N * T, lb=0.0) if N * T else None,
+            s_o=prob.variable("s_o", S * T, lb=0.0) if S else None,
+            X_l=prob.variable("x_robot", 3 * T),
+            V_l=prob.variable("v_robot", 2 * T),
+            P_l=prob.variable("p_humans", 2 * No * T) if No else None,
+            lifted_vars=[], lifted_exprs=[],  # var == expr(w, p): how warm starts fill them
+        )
+
+    def _robot(self, par: SimpleNamespace, var: SimpleNamespace) -> SimpleNamespace:
+        """Unicycle dynamics (shooting rows), Cartesian velocities, the speed-rate bounds."""
+        prob, lim, dt, T = self.problem, self.limits, self.cfg.dt, self.key.horizon
+        u, x0 = var.u, par.x0
         xs, ys, ths = [x0[0]], [x0[1]], [x0[2]]
-        vr = [vr0]
-        lifted_vars, lifted_exprs = [], []  # var == expr(w, p): how warm starts fill them
+        vr = [par.vr0]
         for t in range(T):
             v, w = u[2 * t], u[2 * t + 1]
             th = ths[-1] + dt * w
             nxt = ca.vertcat(xs[-1] + dt * v * ca.cos(th), ys[-1] + dt * v * ca.sin(th), th)
-            xt, vt = X_l[3 * t:3 * t + 3], V_l[2 * t:2 * t + 2]
+            xt, vt = var.X_l[3 * t:3 * t + 3], var.V_l[2 * t:2 * t + 2]
             vel_expr = v * ca.vertcat(ca.cos(xt[2]), ca.sin(xt[2]))
             prob.equal(xt - nxt, name=f"dynamics_t{t + 1}")
             prob.equal(vt - vel_expr, name=f"robot_velocity_t{t + 1}")
-            lifted_vars += [xt, vt]
+            var.lifted_vars += [xt, vt]
             # (the fill uses the new heading, so one pass sets both)
-            lifted_exprs += [nxt, v * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))]
+            var.lifted_exprs += [nxt, v * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))]
             xs.append(xt[0])
             ys.append(xt[1])
             ths.append(xt[2])
             vr.append(vt)
-        pr = [ca.vertcat(xs[t], ys[t]) for t in range(T + 1)]
-        # rate bounds on v
         v_seq = ca.vertcat(x0[3], u[0::2])
         prob.subject_to(v_seq[1:] - v_seq[:-1], lb=-lim.deceleration * dt,
                         ub=lim.acceleration * dt, name="rate")
-        # humans
+        return SimpleNamespace(xs=xs, ys=ys, ths=ths, vr=vr,
+                               pr=[ca.vertcat(xs[t], ys[t]) for t in range(T + 1)])
+
+    def _humans(self, par: SimpleNamespace, var: SimpleNamespace,
+                robot: SimpleNamespace) -> SimpleNamespace:
+        """ORCA humans: a relaxed-ORCA lower level per human and step whose argmin velocity
+        moves it; constant-velocity humans: positions as parameters' functions."""
+        prob, cfg, key = self.problem, self.cfg, self.key
+        T, No, Nc, S = key.horizon, key.n_orca, key.n_cv, key.n_segments
+        N, dt = No + Nc, cfg.dt
         pad = cfg.orca_radius_padding
         hr = np.asarray(key.human_radii, float)
-        pos = [[h_p[j]] for j in range(No)] + [[c_p[j] + t * dt * c_v[j] for t in range(T + 1)]
-                                              for j in range(Nc)]
-        vel = [[h_v[j]] for j in range(No)] + [[c_v[j]] * (T + 1) for j in range(Nc)]
+        pos = ([[par.h_p[j]] for j in range(No)]
+               + [[par.c_p[j] + t * dt * par.c_v[j] for t in range(T + 1)] for j in range(Nc)])
+        vel = [[par.h_v[j]] for j in range(No)] + [[par.c_v[j]] * (T + 1) for j in range(Nc)]
         self.handles: list[list[bl.LowerLevelHandle]] = [[] for _ in range(No)]
         agent_k = agent_row_kernel(cfg.orca_time_horizon, dt)
         seg_k = segment_row_kernel(cfg.orca_time_horizon_obst, cfg.obstacle_range_cutoff)
         ll = _orca_rows_model(N, S, cfg.slack_penalty)
+        pr, vr = robot.pr, robot.vr
         for t in range(T):
             if No:
                 # the half-planes of every ORCA human at step t: agent rows (other humans,
                 # then the robot), then segment rows
                 agent_args, seg_args = [], []
                 for j in range(No):
-                    others = [i for i in range(N) if i != j]
-                    for i in others:
+                    for i in (i for i in range(N) if i != j):
                         agent_args.append(ca.vertcat(pos[j][t], vel[j][t], pos[i][t], vel[i][t],
                                                      hr[j] + hr[i] + 2 * pad))
                     agent_args.append(ca.vertcat(pos[j][t], vel[j][t], pr[t], vr[t],
                                                  hr[j] + key.robot_radius + 2 * pad))
                     for i in range(S):
-                        seg_args.append(ca.vertcat(pos[j][t], vel[j][t], segs[i],
-                                                   hr[j] + pad, h_spd[j]))
+                        seg_args.append(ca.vertcat(pos[j][t], vel[j][t], par.segs[i],
+                                                   hr[j] + pad, par.h_spd[j]))
                 if t == 0:  # the current state: parameters only, nothing to differentiate
                     a_rows = [agent_k(a) for a in agent_args]
                     s_rows = [seg_k(a) for a in seg_args]
@@ -208,21 +239,28 @@ class MPCModel:
                     a_rows = prob.kernel(agent_k, agent_args, name=f"agent_rows_t{t}")
                     s_rows = prob.kernel(seg_k, seg_args, name=f"segment_rows_t{t}") if S else []
             for j in range(No):
-                vpref = preferred_velocity(pos[j][t], h_tgt[j], h_spd[j], dt,
+                vpref = preferred_velocity(pos[j][t], par.h_tgt[j], par.h_spd[j], dt,
                                            cfg.human_pref_rule, xp=ca)
                 q = ca.vertcat(vpref, *a_rows[N * j:N * (j + 1)], *s_rows[S * j:S * (j + 1)],
-                               h_spd[j])
-                h = prob.add_lower_level(ll, parameters=q, name=f"h{j}_t{t}")
-                self.handles[j].append(h)
+                               par.h_spd[j])
+                self.handles[j].append(prob.add_lower_level(ll, parameters=q, name=f"h{j}_t{t}"))
             for j in range(No):
                 h = self.handles[j][t]
-                pj = P_l[2 * (No * t + j): 2 * (No * t + j) + 2]
+                pj = var.P_l[2 * (No * t + j): 2 * (No * t + j) + 2]
                 prob.equal(pj - (pos[j][t] + dt * h.y[0:2]), name=f"human{j}_motion_t{t + 1}")
-                lifted_vars.append(pj)
-                lifted_exprs.append(pos[j][t] + dt * h.y[0:2])
+                var.lifted_vars.append(pj)
+                var.lifted_exprs.append(pos[j][t] + dt * h.y[0:2])
                 pos[j].append(pj)
                 vel[j].append(h.y[0:2])
-        # costs and soft constraints
+        return SimpleNamespace(pos=pos, vel=vel, radii=hr)
+
+    def _costs(self, par: SimpleNamespace, var: SimpleNamespace, robot: SimpleNamespace,
+               humans: SimpleNamespace):
+        """Tracking cost to the carrot, control effort, and the soft clearance constraints
+        (human discs, wall segments) with their exact penalties."""
+        prob, cfg, key = self.problem, self.cfg, self.key
+        T, S, N = key.horizon, key.n_segments, key.n_orca + key.n_cv
+        u, pr, goal = var.u, robot.pr, par.goal
         qp = cfg.q_position
         cost = 0
         for t in range(T):
@@ -233,9 +271,9 @@ class MPCModel:
         k = 0
         for t in range(1, T + 1):
             for j in range(N):
-                d = key.robot_radius + hr[j] + cfg.human_margin
-                s = s_h[k]
-                prob.subject_to(ca.sumsqr(pr[t] - pos[j][t]) + s, lb=d * d, ub=np.inf,
+                d = key.robot_radius + humans.radii[j] + cfg.human_margin
+                s = var.s_h[k]
+                prob.subject_to(ca.sumsqr(pr[t] - humans.pos[j][t]) + s, lb=d * d, ub=np.inf,
                                 name=f"human{j}_t{t}")
                 cost += a * s + b * s * s
                 k += 1
@@ -243,36 +281,45 @@ class MPCModel:
         k = 0
         for t in range(1, T + 1):
             for i in range(S):
-                A, B = segs[i][0:2], segs[i][2:4]
+                A, B = par.segs[i][0:2], par.segs[i][2:4]
                 e = B - A
                 lam = ca.fmin(ca.fmax(ca.dot(pr[t] - A, e) / ca.fmax(ca.sumsqr(e), 1e-12), 0), 1)
-                s = s_o[k]
+                s = var.s_o[k]
                 prob.subject_to(ca.sumsqr(pr[t] - (A + lam * e)) + s, lb=clear * clear,
                                 ub=np.inf, name=f"segment{i}_t{t}")
                 cost += a * s + b * s * s
                 k += 1
-        prob.minimize(cost)
-        self.objective = cost
-        # positions in w of what the warm start writes (the library's index API)
+        return cost
+
+    # --- index maps and helper functions --------------------------------------------------------
+    def _index_maps(self, var: SimpleNamespace) -> None:
+        """Positions in w of what the warm start writes (the library's index API)."""
+        prob, key = self.problem, self.key
+        T, S, N = key.horizon, key.n_segments, key.n_orca + key.n_cv
         self.n_u = 2 * T
-        self.n_sh = n_hs
+        self.n_sh = N * T
         self.n_so = S * T
         self.n_x = int(prob.x.numel())
-        w = prob.decision_vector()
-        self.n_w = int(w.numel())
-        self.u_index = prob.index_of(u)
-        slacks = [s for s in (s_h, s_o) if s is not None]
+        self.n_w = int(prob.decision_vector().numel())
+        self.u_index = prob.index_of(var.u)
+        slacks = [s for s in (var.s_h, var.s_o) if s is not None]
         self.slack_index = (prob.index_of(ca.vertcat(*slacks)) if slacks
                             else np.zeros(0, dtype=int))
         self.velocity_index = [[prob.index_of(h.y[0:2]) for h in row] for row in self.handles]
         self.ll_slack_index = [[prob.index_of(h.y[2]) for h in row] for row in self.handles]
         self.multiplier_index = [[prob.index_of(h.lam) for h in row] for row in self.handles]
+
+    def _helpers(self, par: SimpleNamespace, var: SimpleNamespace, robot: SimpleNamespace,
+                 humans: SimpleNamespace) -> None:
+        """Compiled functions of (w, p): lifted-variable fills, outputs, lower-level rows."""
+        prob, key = self.problem, self.key
+        T, N = key.horizon, key.n_orca + key.n_cv
+        w, P = prob.decision_vector(), par.P
         # how a warm start fills the lifted variables: states (one step per pass) and kernel
         # outputs (the half-planes at the current states)
-        lv = ca.vertcat(*lifted_vars)
-        self._state_index = prob.index_of(lv)
+        self._state_index = prob.index_of(ca.vertcat(*var.lifted_vars))
         self._state_fun = bl.BufferedFunction(ca.Function(
-            "lift_states", [w, P], [ca.densify(ca.vertcat(*lifted_exprs))]))
+            "lift_states", [w, P], [ca.densify(ca.vertcat(*var.lifted_exprs))]))
         # per step t: the kernel blocks of that step (names end in "_t{t}"), so a rollout
         # evaluates each step's half-planes once instead of all of them at every step
         self._kernel_steps: dict[int | None, tuple[np.ndarray, ca.Function]] = {}
@@ -283,11 +330,13 @@ class MPCModel:
             self._kernel_steps[t] = (idx, bl.BufferedFunction(ca.Function(
                 f"lift_kernels_{t}", [w, P],
                 [ca.densify(ca.vertcat(*expr)) if expr else ca.SX(0, 1)])))
+        pos = humans.pos
         human_pos = ca.horzcat(*[ca.horzcat(*pos[j]) for j in range(N)]) if N else ca.SX(2, 0)
         self.outputs = ca.Function(
             "outputs", [w, P],
-            [ca.reshape(u, 2, T),
-             ca.vertcat(ca.horzcat(*xs), ca.horzcat(*ys), ca.horzcat(*ths)), human_pos],
+            [ca.reshape(var.u, 2, T),
+             ca.vertcat(ca.horzcat(*robot.xs), ca.horzcat(*robot.ys), ca.horzcat(*robot.ths)),
+             human_pos],
         )
         self._outputs = bl.BufferedFunction(ca.Function(
             "outputs_dense", [w, P], [ca.densify(e) for e in self.outputs.call([w, P])]))
