@@ -9,7 +9,7 @@ and the registry of their names, used by the CLI and the benchmark runners.
 Names: the planners ("sicnav-p", "sicnav-np", "mpc-cvmm", via `crowdnav.planners.make_planner`;
 keyword arguments are planner config changes), the baselines "orca" (`ORCARobotPolicy`,
 holonomic in the paper) and "dwa" (`DWAPolicy`), and the trivial policies of
-`crowdnav.sim.policies`.
+`crowdnav.policies.trivial`.
 """
 
 from __future__ import annotations
@@ -18,11 +18,11 @@ from collections.abc import Callable
 from typing import Any
 
 from crowdnav.sim.errors import ConfigError
-from crowdnav.sim.policies import POLICIES as _TRIVIAL
 
 from .base import FunctionPolicy, PlannerPolicy, Policy, PolicyError, as_policy
 from .dwa import DWADecision, DWAParams, DWAPolicy
 from .orca_robot import ORCARobotPolicy
+from .trivial import POLICIES as _TRIVIAL
 
 PLANNERS = ("sicnav-p", "sicnav-np", "mpc-cvmm")
 """Registry names of the MPC planners (also `crowdnav.planners.PRESETS`' keys)."""

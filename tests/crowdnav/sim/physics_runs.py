@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from crowdnav.policies.trivial import go_to_goal_and_stop
 from crowdnav.sim import SimConfig, World
 from crowdnav.sim.geometry import point_segment_distance
 from crowdnav.sim.humans import HumanModel
-from crowdnav.sim.policies import go_to_goal_and_stop
 from crowdnav.sim.scenarios import Scenario
 
 

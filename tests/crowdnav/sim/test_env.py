@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from crowdnav.experiments import export_episode
 from crowdnav.experiments import rollout as run_episode
+from crowdnav.policies.trivial import go_straight
 from crowdnav.sim import (
     ActionError,
     CrowdNavEnv,
@@ -20,7 +21,6 @@ from crowdnav.sim import (
     SimConfig,
 )
 from crowdnav.sim.errors import ConfigError, SimulatorError
-from crowdnav.sim.policies import go_straight
 from crowdnav.sim.record import RecordError
 from gymnasium.utils.env_checker import check_env
 
