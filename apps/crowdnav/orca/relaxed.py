@@ -29,15 +29,8 @@ pure-Python reference), in the scaled slack ``z = sqrt(M) xi`` (unit curvature i
    reported (``converged`` False and a warning, or :class:`RelaxedOrcaError` with
    ``strict``; :func:`relaxed_velocities` is strict by default).
 
-Over 400 seeded scenes x M in {1, 1e2, ..., 1e7} (31297 agent problems) steps 1-3 solved
-every agent (step 4, clarabel, was never needed); step 3 handles the reviewer's cycling
-cases. Measured with ``benchmarks/orca_speed.py --before 4d7ffcb`` (same run, same rows,
-M = 1e6, median; ``relaxed_velocities`` including the line construction against a Python
-loop over clarabel given the rows): 10 / 50 / 200 agents: this solver 0.16 / 0.49 / 1.85
-ms, the previous numpy-batched IPM 5.8 / 22.9 / 73.4 ms, clarabel 5.3 / 22.3 / 68.7 ms
-(35-45x faster than clarabel; the machine was loaded, the reviewer measured clarabel at
-2.2 / 15.9 ms for 10 / 50). The numpy batch lost to clarabel because of its per-iteration
-array overhead and the per-agent Python polish; a per-agent compiled loop has neither.
+Steps 1-3 solve every agent of a 31297-problem sweep; step 4 is a safety net. Speed and
+robustness measurements: docs/design-notes.md, "Relaxed ORCA solver".
 
 Default penalty: ``M = 1e6`` (the reference implementation's 100 on a slack scaled by
 1e-2). With a quadratic penalty ``xi > 0`` whenever an agent row binds, since

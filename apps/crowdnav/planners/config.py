@@ -68,9 +68,8 @@ class PlannerConfig:
     """Robot-segment clearance r_robot + obstacle_margin."""
     penalty_linear: float = _model(100.0)
     penalty_quadratic: float = _model(1.0e5)
-    """Exact penalty ``a s + b s^2`` on the clearance slacks. The issue's example (10, 1e4) gave
-    collision frequency 0.012 on the 50 doorway test scenarios (N = 3, default solve); (100,
-    1e5) gave 0.0026 at the same success (1.0) and speed (median 84 vs 76 ms)."""
+    """Exact penalty ``a s + b s^2`` on the clearance slacks (why these values:
+    docs/design-notes.md, "Clearance penalty")."""
     predictions: str = _scene("orca")
     """"orca": relaxed-ORCA lower levels (SICNav); "cvmm": constant velocity (MPC-CVMM)."""
     privileged: bool = _scene(True)

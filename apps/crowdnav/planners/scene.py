@@ -50,8 +50,8 @@ def route(position, goal, door) -> list[np.ndarray]:
 def carrot_on_route(position, waypoints, reach: float) -> np.ndarray:
     """The point `reach` ahead of position along the polyline position -> waypoints (the last
     waypoint if the route is shorter). Unlike a carrot towards the door centre alone, it keeps
-    pulling through the doorway when the robot stands at the centre (seen in doorway test
-    scenario 30: the robot at the centre, a hair on the start side, had no reason to move)."""
+    pulling through the doorway when the robot stands at the centre, a hair on the start side
+    (docs/design-notes.md, "Carrot along the route")."""
     pos = np.asarray(position, float)
     left = float(reach)
     for wp in waypoints:

@@ -31,16 +31,14 @@ from .model import MPCModel
 
 FAST_IPOPT: dict[str, Any] = {
     # start from the feasible warm start without pushing it far into the interior, with
-    # least-squares multipliers (the warm start has no upper-level multipliers: with
-    # warm_start_init_point they would be zeros, and the first steps wander, measured 82 vs
-    # 47 median iterations on 20 recorded doorway states)
+    # least-squares multipliers (the warm start has no upper-level multipliers; zeros made
+    # the first steps wander: docs/design-notes.md, "IPOPT options")
     "ipopt.warm_start_init_point": "no",
     "ipopt.bound_push": 1e-6,
     "ipopt.bound_frac": 1e-6,
     "ipopt.mu_init": 1e-2,
     "ipopt.linear_solver": "mumps",
-    # MUMPS' own scaling costs ~25% of the solve on these small KKT systems (measured 57 ->
-    # 43 ms at equal iterations)
+    # MUMPS' own scaling costs a quarter of the solve on these small KKT systems
     "ipopt.mumps_permuting_scaling": 0,
     "ipopt.mumps_scaling": 0,
 }
