@@ -55,3 +55,18 @@ def test_mistakes_exit_2_with_one_line_naming_the_value(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and text in err, (argv, err)
     assert not (tmp_path / "r.sqlite").exists()  # nothing was created by the mistakes
+
+
+def test_results_page_is_written_from_a_store(tmp_path):
+    import runpy
+
+    from crowdnav.experiments.benchmark import BenchmarkSpec, run_benchmark
+
+    store = tmp_path / "r.sqlite"
+    run_benchmark(BenchmarkSpec(policies=("dwa",), episodes=2), store, executor="serial")
+    page = runpy.run_path("benchmarks/results_page.py")
+    out = tmp_path / "results.md"
+    assert page["main"](["--store", str(store), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "| 3 | DWA | 2 |" in text and "/ 0.57 |" in text  # ours next to the paper's
+    assert "Shapiro-Wilk" in text and (tmp_path / "results" / "boxplots_orca.png").is_file()

@@ -1,0 +1,105 @@
+"""Write docs/results.md from a `crowdnav benchmark` store: our Tables I/II next to the paper's,
+the appendix's tests, the plots, and the run's wall time (the reproduction's page).
+
+    python benchmarks/results_page.py --store results.sqlite --out docs/results.md \
+        [--commands FILE] [--plots docs/results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime
+from pathlib import Path
+
+
+def _f(x, digits=2):
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def side_by_side(summaries: list[dict]) -> str:
+    from crowdnav.experiments.paper_results import PAPER_TABLES
+    from crowdnav.experiments.tables import POLICY_LABELS, SIM_LABELS
+
+    lines = []
+    blocks: dict[tuple, list[dict]] = {}
+    for s in summaries:
+        blocks.setdefault((s["family"], s["sim"]), []).append(s)
+    for (family, sim), rows in blocks.items():
+        lines += [f"### {family}, {SIM_LABELS.get(sim, sim)}", "",
+                  "| N | Approach | Episodes | Success (ours / paper) | Nav time s (ours / paper)"
+                  " | Collision freq. (ours / paper) | Frozen freq. (ours / paper) | Decision ms"
+                  " median / p95 | Errors |", "|---|---|---|---|---|---|---|---|---|"]
+        for s in rows:
+            paper = PAPER_TABLES.get((sim, s["humans"], s["policy"])) if family == "doorway" \
+                else None
+            p = paper or (None,) * 4
+            lines.append(
+                f"| {s['humans']} | {POLICY_LABELS.get(s['policy'], s['policy'])} | "
+                f"{s['episodes']} | {_f(s['success_rate'])} / {_f(p[0])} | "
+                f"{_f(s['nav_time'])} / {_f(p[1])} | {_f(s['collision_freq'], 3)} / "
+                f"{_f(p[2])} | {_f(s['frozen_freq'], 3)} / {_f(p[3])} | "
+                f"{_f(s['decision_ms_p50'], 1)} / {_f(s['decision_ms_p95'], 1)} | "
+                f"{s['errors']} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--store", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--plots", default=None, help="folder for the plots (default: next to --out)")
+    ap.add_argument("--commands", default=None, help="a file with the exact commands run")
+    ap.add_argument("--intro", default=None, help="a Markdown file placed after the title")
+    args = ap.parse_args(argv)
+    from crowdnav.experiments.plots import box_plots, decision_time_plot
+    from crowdnav.experiments.statistics import appendix, render_markdown
+    from crowdnav.experiments.store import ResultStore
+    from crowdnav.experiments.tables import summary_rows
+
+    out = Path(args.out)
+    plots = Path(args.plots) if args.plots else out.with_suffix("")
+    with ResultStore(args.store) as db:
+        configs = db.configs()
+        if len(configs) != 1:
+            print(f"expected one configuration in the store, found {len(configs)}",
+                  file=sys.stderr)
+            return 2
+        (digest, config), = configs.items()
+        rows = list(db.rows(config_hash=digest))
+    ok = [r for r in rows if r["status"] == "ok"]
+    wall = sum(r["wall_s"] or 0.0 for r in rows)
+    stamps = sorted(r["finished_at"] for r in rows if r["finished_at"])
+    span = 0.0
+    if stamps:
+        span = (datetime.fromisoformat(stamps[-1])
+                - datetime.fromisoformat(stamps[0])).total_seconds()
+    limit = float(config["sim_config"]["time_limit"])
+    summaries = summary_rows(rows)
+    files = box_plots(rows, plots, limit) + decision_time_plot(rows, plots)
+    pngs = [Path(f) for f in files if f.endswith(".png")]
+    parts = ["# Results: the paper's simulation study, reproduced", ""]
+    if args.intro:
+        parts += [Path(args.intro).read_text().rstrip(), ""]
+    parts += [f"Store: {len(rows)} episodes ({len(rows) - len(ok)} errors), configuration "
+              f"`{digest}`, package version {config['version']}. Summed episode wall time "
+              f"{wall / 3600:.2f} h; from the first to the last stored episode "
+              f"{span / 3600:.2f} h ({stamps[0] if stamps else '-'} to "
+              f"{stamps[-1] if stamps else '-'} UTC, pauses included).", ""]
+    if args.commands:
+        parts += ["## Commands", "", "```bash", Path(args.commands).read_text().rstrip(), "```",
+                  ""]
+    parts += ["## Tables I and II (ours / the paper's)", "", side_by_side(summaries),
+              "## Statistics (the paper's appendix, Tables III-VIII)", "",
+              render_markdown(appendix(rows, limit)), "## Plots", ""]
+    parts += [f"![{p.stem}]({p.relative_to(out.parent).as_posix()})" for p in pngs]
+    parts += ["", "Configuration:", "", "```json", json.dumps(config, indent=1), "```", ""]
+    out.write_text("\n".join(parts))
+    print(json.dumps({"file": str(out), "episodes": len(rows), "plots": files}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
