@@ -29,8 +29,9 @@ def side_by_side(summaries: list[dict]) -> str:
     for (family, sim), rows in blocks.items():
         lines += [f"### {family}, {SIM_LABELS.get(sim, sim)}", "",
                   "| N | Approach | Episodes | Success (ours / paper) | Nav time s (ours / paper)"
-                  " | Collision freq. (ours / paper) | Frozen freq. (ours / paper) | Decision ms"
-                  " median / p95 | Errors |", "|---|---|---|---|---|---|---|---|---|"]
+                  " | Collision freq. (ours / paper) | Frozen freq. (ours / paper) | Collision,"
+                  " frozen: episode means | Decision ms median / p95 | Errors |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for s in rows:
             paper = PAPER_TABLES.get((sim, s["humans"], s["policy"])) if family == "doorway" \
                 else None
@@ -40,6 +41,7 @@ def side_by_side(summaries: list[dict]) -> str:
                 f"{s['episodes']} | {_f(s['success_rate'])} / {_f(p[0])} | "
                 f"{_f(s['nav_time'])} / {_f(p[1])} | {_f(s['collision_freq'], 3)} / "
                 f"{_f(p[2])} | {_f(s['frozen_freq'], 3)} / {_f(p[3])} | "
+                f"{_f(s['collision_freq_mean'], 3)}, {_f(s['frozen_freq_mean'], 3)} | "
                 f"{_f(s['decision_ms_p50'], 1)} / {_f(s['decision_ms_p95'], 1)} | "
                 f"{s['errors']} |")
         lines.append("")

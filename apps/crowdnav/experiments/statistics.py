@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from .tables import POLICY_LABELS, SIM_LABELS, policy_order
+from .tables import POLICY_LABELS, SIM_LABELS, policy_order, step_fraction
 
 METRICS = ("nav_time", "collision_freq", "frozen_freq")
 METRIC_LABELS = {"nav_time": "Nav. Time", "collision_freq": "Coll. Freq.",
@@ -29,10 +29,9 @@ OURS = ("sicnav-p", "sicnav-np")
 
 def episode_samples(row: Mapping[str, Any], time_limit: float) -> dict[str, float]:
     """The three per-episode values of a stored row (see the module docstring)."""
-    steps = max(int(row["total_steps"]), 1)
     nav = row["navigation_time"] if row["success"] else time_limit
-    return {"nav_time": float(nav), "collision_freq": row["collision_steps"] / steps,
-            "frozen_freq": row["frozen_steps"] / steps}
+    return {"nav_time": float(nav), "collision_freq": step_fraction(row, "collision_steps"),
+            "frozen_freq": step_fraction(row, "frozen_steps")}
 
 
 def samples(rows: Iterable[Mapping[str, Any]], time_limit: float) -> dict[tuple, dict]:

@@ -5,6 +5,9 @@ too close, path deviation and decision-time columns (``crowdnav tables``).
 Definitions (the paper's, Sec. V-A): success rate over the episodes; navigation time averaged
 over the successful episodes; collision and frozen frequencies are the ratios of robot steps in
 collision / frozen to all robot steps of all episodes (pooled, `crowdnav.sim.metrics.summarize`).
+The original code computes each episode's ratio and averages those (``RL_test.py``; one episode
+per run in ``simple_test.py``): the ``*_freq_mean`` columns. Long episodes weigh more in the
+pooled ratio, so a policy that is sometimes stuck for a long time scores higher there.
 Failed episodes (status "error") are counted in ``errors`` and left out of every metric.
 """
 
@@ -33,12 +36,14 @@ FORMATS = ("markdown", "csv", "latex", "json")
 JSON_KEYS = ("policy", "sim", "humans", "family", "episodes", "success_rate", "nav_time",
              "collision_freq", "frozen_freq")
 """The keys of ``crowdnav tables --format json``."""
-COLUMNS = JSON_KEYS + ("errors", "time_too_close", "path_deviation", "decision_ms_p50",
-                       "decision_ms_p95")
+COLUMNS = JSON_KEYS + ("collision_freq_mean", "frozen_freq_mean", "errors", "time_too_close",
+                       "path_deviation", "decision_ms_p50", "decision_ms_p95")
 HEADERS = {
     "policy": "Approach", "sim": "Humans", "humans": "N", "family": "Family",
     "episodes": "Episodes", "success_rate": "Success Rate", "nav_time": "Avg Nav Time (s)",
-    "collision_freq": "Collision Freq.", "frozen_freq": "Frozen Freq.", "errors": "Errors",
+    "collision_freq": "Collision Freq.", "frozen_freq": "Frozen Freq.",
+    "collision_freq_mean": "Collision Freq. (episode mean)",
+    "frozen_freq_mean": "Frozen Freq. (episode mean)", "errors": "Errors",
     "time_too_close": "Time too close (s)", "path_deviation": "Path dev. (m)",
     "decision_ms_p50": "Decision ms (median)", "decision_ms_p95": "Decision ms (p95)",
 }  # fmt: skip
@@ -76,6 +81,8 @@ def summary_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "nav_time": get("mean_navigation_time"),
             "collision_freq": get("collision_frequency"),
             "frozen_freq": get("frozen_frequency"),
+            "collision_freq_mean": _mean([step_fraction(r, "collision_steps") for r in ok]),
+            "frozen_freq_mean": _mean([step_fraction(r, "frozen_steps") for r in ok]),
             "errors": len(group) - len(ok),
             "time_too_close": _mean([r["time_too_close"] for r in ok]),
             "path_deviation": _mean([r["mean_path_deviation"] for r in ok]),
@@ -83,6 +90,11 @@ def summary_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "decision_ms_p95": _median([r["decision_ms_p95"] for r in ok]),
         })  # fmt: skip
     return out
+
+
+def step_fraction(row: Mapping[str, Any], steps: str) -> float:
+    """An episode's fraction of robot steps counted in column `steps`."""
+    return row[steps] / max(int(row["total_steps"]), 1)
 
 
 def _mean(values: Sequence[float]) -> float | None:

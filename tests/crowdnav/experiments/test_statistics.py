@@ -76,6 +76,9 @@ def test_tables_pool_steps_and_average_time_over_successes():
     assert s["episodes"] == 2 and s["errors"] == 1
     assert s["success_rate"] == 0.5 and s["nav_time"] == 4.0
     assert s["collision_freq"] == pytest.approx(1 / 40) and s["frozen_freq"] == 30 / 40
+    # the original code's definition: the mean of the episodes' own ratios
+    assert s["frozen_freq_mean"] == pytest.approx((2 / 10 + 28 / 30) / 2)
+    assert s["collision_freq_mean"] == pytest.approx((1 / 10 + 0 / 30) / 2)
     out = json.loads(render([s], "json"))
     assert list(out[0]) == list(JSON_KEYS)
     assert "| DWA | 3 | 2 | 0.50 | 4.00 |" in render([s], "markdown")
