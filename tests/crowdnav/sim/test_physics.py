@@ -10,8 +10,9 @@ import pytest
 from crowdnav.sim import ORCAHumans, SFMHumans, SimConfig, World, generate
 from crowdnav.sim.scenarios import Scenario
 from crowdnav.sim.scenarios.doorway import HUMAN_RADIUS, doorway_walls
-from physics_runs import run_humans
-from rvo_adapter import rvo2_velocities
+
+from .physics_runs import run_humans
+from .rvo_adapter import rvo2_velocities
 
 log = logging.getLogger(__name__)
 

@@ -1,8 +1,0 @@
-"""Fixtures for the simulator tests."""
-
-from __future__ import annotations
-
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).parent))  # the test-only RVO2 adapter
