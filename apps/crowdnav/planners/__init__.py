@@ -7,7 +7,15 @@
 """
 
 from .config import CONFIGURATIONS, PRESETS, PlannerConfig, mpc_cvmm, sicnav_np, sicnav_p
-from .sicnav import BRANCHES, PlanResult, SICNavPlanner, brake_command, make_planner
+from .sicnav import (
+    BRANCHES,
+    PlanResult,
+    SICNavPlanner,
+    brake_command,
+    built_structures,
+    clear_built_structures,
+    make_planner,
+)
 
 __all__ = [
     "BRANCHES",
@@ -17,6 +25,8 @@ __all__ = [
     "PlannerConfig",
     "SICNavPlanner",
     "brake_command",
+    "built_structures",
+    "clear_built_structures",
     "make_planner",
     "mpc_cvmm",
     "sicnav_np",

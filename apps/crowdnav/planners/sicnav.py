@@ -104,6 +104,18 @@ def _built(key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits) -> _Bu
     return b
 
 
+def built_structures() -> list[str]:
+    """Digests of the structures built in this process (most recently used last). A structure
+    is built once per (horizon, human split, segment count, radii, model and NLP-build
+    options) and reused by every planner with those; at most `CACHE_SIZE` are kept."""
+    return [key[0].digest() for key in _CACHE]
+
+
+def clear_built_structures() -> None:
+    """Forget the built structures (the next call rebuilds; compiled kernels stay on disk)."""
+    _CACHE.clear()
+
+
 def brake_command(v_prev: float, limits: UnicycleLimits, dt: float) -> np.ndarray:
     """Slow down towards 0 as fast as the rate limits allow, no turning."""
     lo, hi = limits.velocity_bounds(v_prev, dt)

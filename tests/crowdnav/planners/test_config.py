@@ -62,17 +62,17 @@ def test_every_field_has_one_part_and_the_build_key_follows_from_them():
         fields_of("costs")
 
 
-def test_only_structure_fields_rebuild(monkeypatch):
+def test_only_structure_fields_rebuild():
     import gymnasium as gym
-    from crowdnav.planners import sicnav
+    from crowdnav.planners import built_structures, clear_built_structures
 
     env = gym.make("crowdnav/Doorway-v0", humans=3, split="test")
     obs, info = env.reset(options={"scenario": 0})
-    monkeypatch.setattr(sicnav, "_CACHE", type(sicnav._CACHE)())
+    clear_built_structures()
 
     def built(**changes):
         make_planner("sicnav-p", **changes)(obs, info)
-        return len(sicnav._CACHE)
+        return len(built_structures())
 
     assert built() == 1
     assert built(solve_mode="active_set", certify=False, goal_lookahead=3.0) == 1

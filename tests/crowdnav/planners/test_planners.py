@@ -243,7 +243,7 @@ def test_planner_works_without_gcc(monkeypatch, caplog):
     compiled = make_planner("sicnav-p")
     compiled(obs, info)
     monkeypatch.setattr(kernels, "compile_functions", no_gcc)
-    monkeypatch.setattr(sicnav, "_CACHE", type(sicnav._CACHE)())
+    monkeypatch.setattr(sicnav, "_CACHE", type(sicnav._CACHE)())  # restored afterwards
     with caplog.at_level("WARNING"):
         vm = make_planner("sicnav-p")
         vm(obs, info)
