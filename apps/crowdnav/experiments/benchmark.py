@@ -14,7 +14,7 @@ import json
 import logging
 import time
 import traceback
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Generator, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
@@ -288,8 +288,9 @@ def run_benchmark(spec: BenchmarkSpec, store: str | ResultStore, *, workers: int
         summary = RunSummary(len(jobs), len(jobs) - len(todo), 0, 0, 0.0, db.config_hash or "")
         if progress:
             progress(summary.skipped, summary.total, 0)
+        rows = _execute(todo, executor, workers, scheduler)
         try:
-            for row in _execute(todo, executor, workers, scheduler):
+            for row in rows:
                 db.write(row)
                 summary.ran += 1
                 summary.errors += row["status"] == "error"
@@ -297,6 +298,8 @@ def run_benchmark(spec: BenchmarkSpec, store: str | ResultStore, *, workers: int
                     progress(summary.skipped + summary.ran, summary.total, summary.errors)
         except KeyboardInterrupt:
             summary.interrupted = True
+        finally:
+            rows.close()  # stops the workers at once when interrupted
         summary.wall_s = time.perf_counter() - t0
         return summary
     finally:
@@ -305,7 +308,7 @@ def run_benchmark(spec: BenchmarkSpec, store: str | ResultStore, *, workers: int
 
 
 def _execute(jobs: list[EpisodeJob], executor: str, workers: int,
-             scheduler: str | None) -> Iterable[dict]:
+             scheduler: str | None) -> Generator[dict, None, None]:
     """Rows of `jobs` in the order they finish."""
     if not jobs:
         return
@@ -323,27 +326,27 @@ def _process_pool(jobs: list[EpisodeJob], workers: int) -> Iterable[dict]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     # spawn: workers start clean (no inherited solver state or threads), as on a cluster
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
-                             initializer=_worker_init) as pool:
-        pending = iter(jobs)
-        running = set()
-        try:
-            # keep a short queue per worker: a kill loses few episodes, memory stays flat
-            for job in pending:
-                running.add(pool.submit(run_job, job))
-                if len(running) >= 2 * workers:
-                    break
-            while running:
-                finished, running = wait(running, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    yield fut.result()
-                    nxt = next(pending, None)
-                    if nxt is not None:
-                        running.add(pool.submit(run_job, nxt))
-        except BaseException:
-            for fut in running:
-                fut.cancel()
-            raise
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_init)
+    pending = iter(jobs)
+    running: set = set()
+    try:
+        # keep a short queue per worker: a kill loses few episodes, memory stays flat
+        for job in pending:
+            running.add(pool.submit(run_job, job))
+            if len(running) >= 2 * workers:
+                break
+        while running:
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                yield fut.result()
+                nxt = next(pending, None)
+                if nxt is not None:
+                    running.add(pool.submit(run_job, nxt))
+    except BaseException:  # interrupted: drop the queued episodes, do not wait for them
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _dask(jobs: list[EpisodeJob], scheduler: str | None, workers: int) -> Iterable[dict]:

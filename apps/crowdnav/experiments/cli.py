@@ -53,9 +53,9 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     progress = None if args.quiet else ProgressLine()
     summary = run_benchmark(spec, args.store, workers=args.workers, executor=args.executor,
                             scheduler=args.scheduler, append=args.append, progress=progress)
+    ids = {j.id for j in spec.jobs()}
     with ResultStore(args.store) as db:
-        rows = [r for r in db.rows(config_hash=summary.config_hash)
-                if r["episode_id"] in {j.id for j in spec.jobs()}]
+        rows = [r for r in db.rows(config_hash=summary.config_hash) if r["episode_id"] in ids]
     if not args.quiet:
         print(render(summary_rows(rows), "markdown"), file=sys.stderr)
     print(json.dumps(summary.as_dict()))
