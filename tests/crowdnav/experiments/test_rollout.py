@@ -85,3 +85,23 @@ def test_moved_names_still_work_with_a_deprecation_warning():
     assert run_episode(env, "go_straight", 0).equals(rollout(env, "go_straight", 0))
     with pytest.warns(DeprecationWarning, match="crowdnav.experiments.export_episode"):
         assert callable(crowdnav.sim.export_episode)
+
+
+def test_moved_modules_import_under_their_old_names_with_a_warning():
+    import importlib
+    import sys
+
+    import crowdnav.policies.trivial
+    import crowdnav.sim.scenarios.base
+
+    for old, new in (("crowdnav.sim.scenario", crowdnav.sim.scenarios.base),
+                     ("crowdnav.sim.policies", crowdnav.policies.trivial)):
+        sys.modules.pop(old, None)
+        with pytest.warns(DeprecationWarning, match=f"{old} moved to {new.__name__}"):
+            module = importlib.import_module(old)
+        assert module is new
+    sys.modules.pop("crowdnav.sim.doorway", None)
+    with pytest.warns(DeprecationWarning, match="crowdnav.sim.doorway moved"):
+        from crowdnav.sim.doorway import HUMAN_RADIUS  # a name from the old module
+    assert HUMAN_RADIUS == 0.3
+    assert crowdnav.sim.scenarios.base.__name__ == "crowdnav.sim.scenarios.base"  # untouched
