@@ -13,7 +13,7 @@ import pytest
 from crowdnav import crowd_rules
 from crowdnav.crowd_rules import door_target, must_pass_door, preferred_velocity
 from crowdnav.planners import scene
-from crowdnav.sim import doorway
+from crowdnav.sim.scenarios import doorway
 from crowdnav.sim.humans.goals import preferred_velocities
 
 APP = Path(crowd_rules.__file__).parent
