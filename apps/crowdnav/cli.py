@@ -3,6 +3,7 @@
     crowdnav export OUT.json [--policy dwa] [--family doorway] [--humans 3] ...
     crowdnav scenarios list | save NAME OUT.json
     crowdnav metrics RECORD.json [--json]
+    crowdnav replay RECORD.json [--out replay.html] [--title TEXT]
     crowdnav bench-planner [--planner sicnav-p] [--humans 3] [--horizon 4] [--episodes 3] --json
     crowdnav demo [--out out/demo] [--gif]
     crowdnav benchmark --policies sicnav-p,orca --sim orca,sfm --humans 3,5 --store S.sqlite
@@ -22,6 +23,7 @@ import logging
 import sys
 import traceback
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from crowdnav.planners.config import BACKENDS, CONFIGURATIONS, SOLVE_MODES, STRATEGIES
 from crowdnav.sim.humans import HUMAN_MODELS
@@ -75,27 +77,49 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_metrics(args: argparse.Namespace) -> int:
-    from crowdnav.sim.metrics import episode_metrics
+def _load_record(path: str):
+    """The EpisodeRecord in the JSON file `path`; a ValueError naming the file otherwise."""
     from crowdnav.sim.record import EpisodeRecord
 
     try:
-        record = EpisodeRecord.load(args.record)
+        return EpisodeRecord.load(path)
     except FileNotFoundError:
-        raise ValueError(f"record file not found: {args.record}") from None
+        raise ValueError(f"record file not found: {path}") from None
     except IsADirectoryError:
-        raise ValueError(f"{args.record}: is a directory, expected an EpisodeRecord JSON file") \
+        raise ValueError(f"{path}: is a directory, expected an EpisodeRecord JSON file") \
             from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{args.record}: not valid JSON ({exc})") from None
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
     except (KeyError, TypeError, AttributeError, ValueError) as exc:
-        raise ValueError(f"{args.record}: not an EpisodeRecord ({exc})") from None
+        raise ValueError(f"{path}: not an EpisodeRecord ({exc})") from None
+
+
+def _cmd_metrics(args: argparse.Namespace) -> int:
+    from crowdnav.sim.metrics import episode_metrics
+
+    record = _load_record(args.record)
     metrics = episode_metrics(record).as_dict()
     if args.json:
         print(json.dumps(metrics))
     else:
         for key, value in metrics.items():
             print(f"{key:22s} {value}")
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from crowdnav.viz.replay import write_replay
+
+    record = _load_record(args.record)
+    if not args.out.lower().endswith((".html", ".htm")):
+        raise ValueError(f"--out must name an .html file, got {args.out!r}")
+    if Path(args.out).is_dir():
+        raise ValueError(f"--out {args.out!r} is a directory, expected the HTML file to write")
+    path = write_replay(record, args.out, title=args.title)
+    print(json.dumps({"file": str(path), "states": record.n_steps + 1,
+                      "head_start_steps": record.head_start_steps,
+                      "plans": record.plans is not None,
+                      "predictions": record.predictions is not None}))
     return 0
 
 
@@ -179,6 +203,21 @@ def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
     m.add_argument("record", help="an EpisodeRecord JSON file (from `crowdnav export`)")
     m.add_argument("--json", action="store_true", help="print one JSON object")
     m.set_defaults(func=_cmd_metrics)
+    r = sub.add_parser("replay", help="a self-contained HTML replay of an EpisodeRecord JSON file",
+                       description="Write one HTML file (no network, no build step) that replays "
+                       "the episode on a canvas: play/pause, time slider, speed, toggles for the "
+                       "MPC plan and the predictions when the record has them. Open it in any "
+                       "browser.",
+                       epilog="An example record ships in the repository: "
+                       "docs/example_episode_record.json (or write one with `crowdnav export`).")
+    _verbose(r)
+    r.add_argument("record", help="an EpisodeRecord JSON file (from `crowdnav export`, the demo "
+                   "or the benchmark runner's store)")
+    r.add_argument("--out", default="replay.html",
+                   help="the HTML file to write (default: replay.html)")
+    r.add_argument("--title", default=None,
+                   help="page title (default: from the record's meta: policy, scenario)")
+    r.set_defaults(func=_cmd_replay)
 
 
 def _planner_config(args: argparse.Namespace) -> dict:

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from crowdnav.cli import main
 from crowdnav.policies import POLICY_NAMES
 from crowdnav.sim.scenarios import FAMILIES
 
+_EXAMPLE = str(Path(__file__).resolve().parents[2] / "docs" / "example_episode_record.json")
 FAMILY_CHOICES = "{" + ",".join(FAMILIES) + "}"
 
 
@@ -40,6 +43,11 @@ def _mistakes(tmp_path):
         (["metrics", str(wrong)], [str(wrong), "not an EpisodeRecord"]),
         (["metrics", str(tmp_path)], [str(tmp_path), "is a directory"]),
         (["metrics", str(tmp_path / "missing.json")], ["missing.json", "not found"]),
+        (["replay", str(empty)], [str(empty), "not valid JSON"]),
+        (["replay", str(wrong)], [str(wrong), "not an EpisodeRecord"]),
+        (["replay", str(tmp_path / "missing.json")], ["missing.json", "not found"]),
+        (["replay", _EXAMPLE, "--out", str(tmp_path)], ["--out", repr(str(tmp_path))]),
+        (["replay", _EXAMPLE, "--out", "r.json"], ["--out", "'r.json'", ".html"]),
     ]
 
 
@@ -67,6 +75,7 @@ def test_traceback_only_with_verbose(tmp_path, capfd):
     ("bench-planner", [FAMILY_CHOICES, "100 s", "--baseline-solves"]),
     ("demo", ["--max-steps", "{sicnav-p,sicnav-np,mpc-cvmm}"]),
     ("metrics", ["docs/example_episode_record.json"]),
+    ("replay", ["docs/example_episode_record.json", "--out", "replay.html"]),
 ])
 def test_help_documents_every_option_and_its_choices(command, texts, capsys):
     with pytest.raises(SystemExit):

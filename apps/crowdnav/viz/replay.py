@@ -22,7 +22,6 @@ import re
 from importlib.resources import files
 from pathlib import Path
 
-
 from crowdnav.sim.record import EpisodeRecord, RecordError
 
 TEMPLATE = "replay.html"
