@@ -35,12 +35,16 @@ class ConvexLowerLevel:
         objective: scalar SX f(y, p).
         inequalities: g(y, p) <= 0, an SX vector or a list of scalar SX.
         equalities: h(y, p) = 0, affine in y.
-        inequality_names, equality_names: names used in reports and for `DualOf`-style lookup.
+        name: the lower level's name, used in reports and error messages.
+        inequality_names: names of the inequalities, used in reports and for `DualOf`-style
+            lookup.
+        equality_names: names of the equalities, likewise.
         parameter_bounds: (lb, ub), scalars or (n_p,) arrays, infinite entries allowed: the
             parameter domain on which convexity is checked (default: unbounded).
         parameter_samples: (k, n_p) parameter values checked in addition (inside the domain).
         allow_nonconvex: skip the refusal of a non-convex declaration (the KKT system is then
             only necessary, not sufficient, and certificates will say so).
+        seed: seed of the random parameter samples the convexity check draws.
     """
 
     def __init__(

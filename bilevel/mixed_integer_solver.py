@@ -44,8 +44,9 @@ class MixedIntegerSolver:
             the variables (any dependence on the parameters).
         strategy: one of `GLOBAL_STRATEGIES` ("global", "big_m", "sos1").
         strategy_options: dict or `MixedIntegerOptions`.
-        feas_tol / residual_tol: a result counts as solved when its constraint violation and
-            natural complementarity residual are within them (as `MPCCSolver`).
+        feas_tol: a result counts as solved when its constraint violation is within it (as
+            `MPCCSolver`).
+        residual_tol: likewise for the natural complementarity residual (default: feas_tol).
     """
 
     def __init__(self, mpcc: MPCC, strategy: str = "global", strategy_options: Any = None, *,

@@ -156,7 +156,8 @@ class RealTimeSolver:
 
     Args:
         nlp: the NLP (for an MPCC branch: the exact branch NLP of `bilevel.active_set`).
-        compile_kernels, kernel_cache: as for `build_nlp_solver`.
+        compile_kernels: as for `build_nlp_solver`.
+        kernel_cache: as for `build_nlp_solver`.
         name: CasADi name stem.
     """
 
