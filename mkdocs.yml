@@ -6,6 +6,7 @@ docs_dir: docs
 strict: true
 theme:
   name: material
+  font: false  # system fonts: the built site needs no network
   features:
     - navigation.sections
     - navigation.top
@@ -25,8 +26,6 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
-  - pymdownx.arithmatex:
-      generic: true
 plugins:
   - search
   - mkdocstrings:
