@@ -222,8 +222,30 @@ def test_record_without_plans_disables_the_toggles(driver, example_record, tmp_p
     for name in ("show-plans", "show-predictions"):
         box = driver.find_element(By.ID, name)
         assert not box.is_enabled() and not box.is_selected()
-    _move_slider_to(driver, example_record.n_steps - 2)
+    k = example_record.n_steps - 2
+    _move_slider_to(driver, k)
     drawn = _state(driver)["drawn"]
     assert drawn["plan"] is None and drawn["predictions"] is None
-    np.testing.assert_allclose(drawn["robot"], example_record.robot_positions[example_record.n_steps - 2], atol=1e-12)
+    np.testing.assert_allclose(drawn["robot"], example_record.robot_positions[k], atol=1e-12)
     assert "no MPC plans" in driver.find_element(By.ID, "note").text
+
+
+@pytest.mark.slow
+def test_a_planner_record_replays_with_its_plans(driver, tmp_path):
+    """A real SICNav-p episode (about 10 s): its recorded plans and predictions are drawn."""
+    import crowdnav.sim  # noqa: F401
+    import gymnasium as gym
+    from crowdnav.planners import make_planner
+    from crowdnav.planners.bench import run_episode
+
+    env = gym.make("crowdnav/Doorway-v0", humans=3, split="test")
+    run_episode(make_planner("sicnav-p"), env, 0, 30, record=True)
+    rec = env.unwrapped.episode_record()
+    _open(driver, rec, tmp_path / "replay.html")
+    k = rec.head_start_steps + 3
+    _move_slider_to(driver, k)
+    drawn = _state(driver)["drawn"]
+    np.testing.assert_allclose(drawn["robot"], rec.robot_positions[k], atol=1e-12)
+    np.testing.assert_allclose(drawn["plan"], rec.plans[k], atol=1e-12)
+    np.testing.assert_allclose(drawn["predictions"], rec.predictions[k], atol=1e-12)
+    assert _blue(_canvas_pixels(driver)).sum() > 20
