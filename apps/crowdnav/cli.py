@@ -211,8 +211,8 @@ def _add_sim_commands(sub: argparse._SubParsersAction) -> None:
                        epilog="An example record ships in the repository: "
                        "docs/example_episode_record.json (or write one with `crowdnav export`).")
     _verbose(r)
-    r.add_argument("record", help="an EpisodeRecord JSON file (from `crowdnav export`, the demo "
-                   "or the benchmark runner's store)")
+    r.add_argument("record", help="an EpisodeRecord JSON file (from `crowdnav export`; a "
+                   "benchmark store's episode: `crowdnav export --store S --episode ID OUT`)")
     r.add_argument("--out", default="replay.html",
                    help="the HTML file to write (default: replay.html)")
     r.add_argument("--title", default=None,

@@ -5,13 +5,14 @@ JSON of `EpisodeRecord.to_dict()` and drawn on a ``<canvas>`` by vanilla JavaScr
 ``replay.html`` next to this module). It shows walls, the robot (yellow, with its heading), the
 humans (grey, numbered by their index in the record), the robot goal (green star), the current
 MPC plan (blue) and predicted human paths (green) when the record has them, a clock that is
-negative and labelled during the humans' head start, a legend, play/pause, a time slider, a
-speed choice and toggles for plans and predictions.
+negative and labelled during the humans' head start, the step's decision time and policy
+statistics when recorded, a legend, play/pause, a time slider, a speed choice and toggles for
+plans and predictions.
 
 For tests and the console the page exposes ``window.replay``: ``step``, ``setStep(k)``,
 ``play()``, ``pause()``, ``setSpeed(s)``, ``toCanvas(x, y)`` (world -> canvas CSS pixels) and
 ``drawn`` (the world coordinates drawn at the current step: ``robot``, ``humans``, ``plan``,
-``predictions``, ``time``, ``clock``).
+``predictions``, ``time``, ``clock``, ``info``).
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ HORIZON = 4
 def annotated(record: EpisodeRecord) -> EpisodeRecord:
     """`record` with a plan and predictions at every robot step (none in the head start): the
     next HORIZON recorded positions, shifted by known offsets so that they differ from the
-    positions themselves."""
+    positions themselves; decision time (k + 1) ms and policy stats {branch, iterations: k}."""
     t = record.robot_positions.shape[0]
     plans, preds = [], []
     for k in range(t - 1):
@@ -29,6 +29,9 @@ def annotated(record: EpisodeRecord) -> EpisodeRecord:
     data = record.to_dict()
     data["plans"] = [None if p is None else p.tolist() for p in plans]
     data["predictions"] = [None if p is None else p.tolist() for p in preds]
+    data["decision_times"] = [None if p is None else 0.001 * (k + 1) for k, p in enumerate(plans)]
+    data["policy_stats"] = [None if p is None else {"branch": "solver", "iterations": k}
+                            for k, p in enumerate(plans)]
     return EpisodeRecord.from_dict(data)
 
 

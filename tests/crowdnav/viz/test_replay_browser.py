@@ -138,10 +138,12 @@ def test_slider_steps_draw_the_recorded_positions(driver, annotated_record, tmp_
         plan = rec.plans[k] if k < last else None
         if plan is None:
             assert drawn["plan"] is None and drawn["predictions"] is None
+            assert drawn["info"] == ""
         else:
             np.testing.assert_allclose(drawn["plan"], plan, rtol=0, atol=1e-12)
             np.testing.assert_allclose(drawn["predictions"], rec.predictions[k], rtol=0,
                                        atol=1e-12)
+            assert drawn["info"] == f"decision {k + 1:.1f} ms · branch: solver · iterations: {k}"
     bad = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert not bad, bad
 
@@ -232,15 +234,12 @@ def test_record_without_plans_disables_the_toggles(driver, example_record, tmp_p
 
 @pytest.mark.slow
 def test_a_planner_record_replays_with_its_plans(driver, tmp_path):
-    """A real SICNav-p episode (about 10 s): its recorded plans and predictions are drawn."""
-    import crowdnav.sim  # noqa: F401
-    import gymnasium as gym
-    from crowdnav.planners import make_planner
-    from crowdnav.planners.bench import run_episode
+    """A real SICNav-p episode (about 10 s): its recorded plans and predictions are drawn, and
+    its decision times and policy statistics shown."""
+    from crowdnav.experiments import rollout
+    from crowdnav.sim import CrowdNavEnv
 
-    env = gym.make("crowdnav/Doorway-v0", humans=3, split="test")
-    run_episode(make_planner("sicnav-p"), env, 0, 30, record=True)
-    rec = env.unwrapped.episode_record()
+    rec = rollout(CrowdNavEnv(humans=3, split="test"), "sicnav-p", 0, max_steps=20)
     _open(driver, rec, tmp_path / "replay.html")
     k = rec.head_start_steps + 3
     _move_slider_to(driver, k)
@@ -249,3 +248,4 @@ def test_a_planner_record_replays_with_its_plans(driver, tmp_path):
     np.testing.assert_allclose(drawn["plan"], rec.plans[k], atol=1e-12)
     np.testing.assert_allclose(drawn["predictions"], rec.predictions[k], atol=1e-12)
     assert _blue(_canvas_pixels(driver)).sum() > 20
+    assert drawn["info"].startswith("decision ") and "branch: " in drawn["info"]
