@@ -53,7 +53,7 @@ validation:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
-  # - Architecture: architecture.md
+  - Architecture: architecture.md
   - bilevel:
       - User guide: bilevel.md
       - MPECLib benchmark: mpeclib_benchmark.md
@@ -64,6 +64,7 @@ nav:
       - Baselines: baselines.md
   - Simulator: simulator.md
   - Prediction (ETH/UCY): prediction.md
+  - Design notes: design-notes.md
   - API reference:
       - bilevel: api/bilevel.md
       - crowdnav.sim: api/crowdnav-sim.md
