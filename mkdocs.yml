@@ -63,6 +63,9 @@ nav:
       - Planner quality: planner_quality.md
       - Baselines: baselines.md
   - Simulator: simulator.md
+  - Benchmark runner: benchmark.md
+  # - Results: results.md  (once benchmarks/results_page.py has written it; then link it from
+  #   benchmark.md again)
   - Prediction (ETH/UCY): prediction.md
   - Design notes: design-notes.md
   - API reference:
