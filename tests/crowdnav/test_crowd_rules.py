@@ -13,8 +13,8 @@ import pytest
 from crowdnav import crowd_rules
 from crowdnav.crowd_rules import door_target, must_pass_door, preferred_velocity
 from crowdnav.planners import scene
-from crowdnav.sim.scenarios import doorway
 from crowdnav.sim.humans.goals import preferred_velocities
+from crowdnav.sim.scenarios import doorway
 
 APP = Path(crowd_rules.__file__).parent
 RULES = crowd_rules.PREFERRED_VELOCITY_RULES
