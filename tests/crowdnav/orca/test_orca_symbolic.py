@@ -62,6 +62,32 @@ def _numeric_segment(z: np.ndarray) -> np.ndarray | None:
     return np.array([-d[1], d[0], -d[1] * pts[0, 0] + d[0] * pts[0, 1]])
 
 
+def _rotated(z: np.ndarray, about: slice, angle: float, centre: slice | None = None):
+    """z with the velocity z[about] (relative to z[centre] if given) rotated by `angle`."""
+    z2 = z.copy()
+    base = z[centre] if centre is not None else np.zeros(2)
+    d = z[about] - base
+    c, s = np.cos(angle), np.sin(angle)
+    z2[about] = base + np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+    return z2
+
+
+def _agrees_or_is_a_one_sided_limit(value, reference, numeric, z, about, centre=None) -> None:
+    """value == reference (1e-9); else z must be a tie of the ORCA construction (a velocity
+    exactly along a cone leg or a vertex direction, where the row jumps): then value must be
+    the numeric row on one side of it (the velocity rotated by +-1e-9 rad), and the two sides
+    must differ (a genuine discontinuity, not a disagreement)."""
+    def same(x, y, atol):
+        return (x is None and y is None) or (
+            x is not None and y is not None and np.allclose(x, y, rtol=0, atol=atol))
+
+    if same(value, reference, 1e-9):
+        return
+    sides = [numeric(_rotated(z, about, a, centre)) for a in (1e-9, -1e-9)]
+    assert not same(*sides, 1e-6), f"not a tie: symbolic {value} != numeric {reference} at {z}"
+    assert any(same(value, side, 1e-6) for side in sides), (value, sides, z)
+
+
 @SETTINGS
 @given(p=st.tuples(coord, coord), v=st.tuples(coord, coord), q=st.tuples(coord, coord),
        w=st.tuples(coord, coord), radius=st.sampled_from([0.25, 0.5, 0.75, 1.0]) | st.floats(
@@ -69,7 +95,8 @@ def _numeric_segment(z: np.ndarray) -> np.ndarray | None:
 def test_agent_rows_agree(agent_fn, p, v, q, w, radius, tau) -> None:
     z = np.array([*p, *v, *q, *w, radius, tau, 0.25])
     out, jac = agent_fn(z)
-    np.testing.assert_allclose(np.array(out).ravel(), _numeric_agent(z), rtol=0, atol=1e-9)
+    _agrees_or_is_a_one_sided_limit(np.array(out).ravel(), _numeric_agent(z), _numeric_agent, z,
+                                    about=slice(2, 4), centre=slice(6, 8))
     assert np.all(np.isfinite(np.array(jac)))
 
 
@@ -99,13 +126,11 @@ def test_segment_rows_agree(segment_fn, p, v, a, b, radius, tau, vmax) -> None:
         return  # (near) zero-length segments: rejected or meaningless (test_orca_validation)
     z = np.array([*p, *v, radius, tau, *a, *b, vmax])
     out, valid, jac = segment_fn(z)
-    ref = _numeric_segment(z)
-    if ref is None:
-        assert float(valid) == 0.0
-        np.testing.assert_array_equal(np.array(out).ravel(), [0.0, 0.0, -1.0])
-    else:
-        assert float(valid) == 1.0
-        np.testing.assert_allclose(np.array(out).ravel(), ref, rtol=0, atol=1e-9)
+    row = np.array(out).ravel()
+    if float(valid) == 0.0:
+        np.testing.assert_array_equal(row, [0.0, 0.0, -1.0])  # the "no row" placeholder
+    _agrees_or_is_a_one_sided_limit(row if float(valid) == 1.0 else None, _numeric_segment(z),
+                                    _numeric_segment, z, about=slice(2, 4))
     assert np.all(np.isfinite(np.array(jac)))
 
 
