@@ -4,7 +4,7 @@
     crowdnav scenarios list | save NAME OUT.json
     crowdnav metrics RECORD.json [--json]
     crowdnav bench-planner [--planner sicnav-p] [--humans 3] [--horizon 4] [--episodes 3] --json
-    crowdnav demo [--out out/demo] [--gif]
+    crowdnav demo [--out out/demo] [--quick] [--planner P] [--scenario S] [--max-steps K]
     crowdnav benchmark --policies sicnav-p,orca --sim orca,sfm --humans 3,5 --store S.sqlite
     crowdnav tables | stats | plots --store S.sqlite
     crowdnav export --store S.sqlite --episode sicnav-p/orca/n3/doorway/test/0 OUT.json
@@ -213,13 +213,17 @@ def _cmd_bench_planner(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from crowdnav.planners.demo import run_demo
+    from crowdnav.viz.demo import describe_runs, metrics_table, run_demo
 
-    summary = run_demo(args.out, planner_name=args.planner, scenario=args.scenario,
-                       max_steps=args.max_steps, gif=args.gif, **_planner_config(args))
-    for kind, path in summary["files"].items():
-        print(f"wrote {kind}: {path}")
-    print(json.dumps(summary))
+    if args.gif:
+        print("note: --gif is no longer needed: the demo always writes GIFs", file=sys.stderr)
+    runs = run_demo(
+        args.out, policies=None if args.planner is None else [args.planner],
+        scenarios=None if args.scenario is None else [args.scenario], max_steps=args.max_steps,
+        quick=args.quick, **_planner_config(args))  # fmt: skip
+    print(metrics_table(runs))
+    print()
+    print(describe_runs(runs))
     return 0
 
 
@@ -269,20 +273,27 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--json", action="store_true", help="only the JSON line")
     _add_solver_options(b)
     b.set_defaults(func=_cmd_bench_planner)
-    d = sub.add_parser("demo", help="SICNav-p through a doorway: PNG (and GIF) of the episode",
-                       description="SICNav-p through a doorway: PNG (and GIF) of the episode. "
-                       "Takes 5-10 s; the first run about 30 s (gcc compiles the ORCA kernels, "
-                       "cached).")
+    d = sub.add_parser(
+        "demo", help="SICNav-p and MPC-CVMM through the doorway scenes: animations, snapshot "
+        "strips, replays and metrics",
+        description="Runs SICNav-p and MPC-CVMM on doorway test scene 0 and on the paper's Fig. 6 "
+        "scene (doorway-blocked), prints their metrics and writes per run an animated GIF (and "
+        "MP4 where imageio-ffmpeg is installed), a snapshot strip (PNG), the episode record "
+        "(JSON) and an HTML replay. About 30 s; the first run about a minute (gcc compiles the "
+        "planner's ORCA kernels, cached).")
     _verbose(d)
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
-    d.add_argument("--planner", default="sicnav-p", choices=_planners(),
-                   help="planner (default: sicnav-p)")
-    d.add_argument("--scenario", default="0",
-                   help="a named scenario set (see `crowdnav scenarios list`) or a doorway test "
-                   "index (default: 0)")
-    d.add_argument("--max-steps", type=_int_at_least(1), default=80,
-                   help="steps at most (default: 80)")
-    d.add_argument("--gif", action="store_true", help="also write an animated GIF")
+    d.add_argument("--planner", default=None, choices=_planners(),
+                   help="run only this planner (default: sicnav-p and mpc-cvmm)")
+    d.add_argument("--scenario", default=None,
+                   help="run only this scenario: a named scenario set (see `crowdnav scenarios "
+                   "list`) or a doorway test index (default: doorway test scene 0 and "
+                   "doorway-blocked)")
+    d.add_argument("--max-steps", type=_int_at_least(1), default=None,
+                   help="robot steps per run at most (default: 80; 30 with --quick)")
+    d.add_argument("--quick", action="store_true",
+                   help="one scenario (doorway-blocked), at most 30 steps: a fast check")
+    d.add_argument("--gif", action="store_true", help=argparse.SUPPRESS)  # GIFs are always written
     _add_solver_options(d)
     d.set_defaults(func=_cmd_demo)
 

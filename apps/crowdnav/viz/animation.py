@@ -52,6 +52,13 @@ def animation_frames(record: EpisodeRecord, *, dpi: int = 90) -> Iterator[np.nda
                        va="top")
     fig.legend(handles=legend_handles(record), loc="lower left", fontsize=style.LEGEND_FONT_SIZE,
                bbox_to_anchor=(x_side - 0.01, bottom / fig_h), frameon=False, borderaxespad=0)
+    # Blitting: the still parts (walls, axes, titles, legend) are drawn once; each frame
+    # redraws only the moving artists on that background (text drawing dominates otherwise).
+    moving = [*artists.moving(), clock_text, caption]
+    for artist in moving:
+        artist.set_animated(True)
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
     try:
         for k in range(record.n_steps + 1):
             show_state(artists, k)
@@ -61,7 +68,9 @@ def animation_frames(record: EpisodeRecord, *, dpi: int = 90) -> Iterator[np.nda
             clock_text.set_color(style.HEAD_START if head_start else "black")
             caption.set_text(wrap(activity(record, k), style.CAPTION_FONT_SIZE + 1))
             caption.set_color(style.HEAD_START if head_start else "black")
-            fig.canvas.draw()
+            fig.canvas.restore_region(background)
+            for artist in moving:
+                fig.draw_artist(artist)
             yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     finally:
         plt.close(fig)
@@ -72,7 +81,9 @@ def write_gif(record: EpisodeRecord, path: str | Path, *, dpi: int = 90) -> Path
     the last held `HOLD_LAST` s)."""
     from PIL import Image
 
-    frames = [Image.fromarray(f) for f in animation_frames(record, dpi=dpi)]
+    # Octree quantisation per frame: fast, and exact for the few flat colours drawn.
+    frames = [Image.fromarray(f).quantize(colors=255, method=Image.Quantize.FASTOCTREE)
+              for f in animation_frames(record, dpi=dpi)]
     step_ms = int(round(record.dt * 1000))
     durations = [step_ms] * (len(frames) - 1) + [int(HOLD_LAST * 1000)]
     path = Path(path)

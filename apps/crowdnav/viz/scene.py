@@ -23,6 +23,7 @@ class SceneArtists:
     """The moving artists of one axes (matplotlib objects, updated by `show_state`)."""
 
     record: EpisodeRecord
+    goal: object
     robot: object
     heading: object
     robot_trail: object
@@ -32,6 +33,13 @@ class SceneArtists:
     plan: object
     predictions: list
     collisions: np.ndarray
+
+    def moving(self) -> list:
+        """The artists `show_state` changes (and the goal drawn over them), in drawing order:
+        what an animation redraws on a cached background."""
+        artists = [self.goal, self.robot, self.heading, self.robot_trail, self.plan,
+                   *self.humans, *self.ids, *self.human_trails, *self.predictions]
+        return sorted(artists, key=lambda a: a.get_zorder())
 
 
 def view_limits(record: EpisodeRecord, context: float = style.VIEW_CONTEXT,
@@ -69,8 +77,8 @@ def draw_scene(ax, record: EpisodeRecord, limits=None, *, axis_labels: bool = Tr
     for segment in record.obstacles:
         ax.plot(segment[:, 0], segment[:, 1], color=style.WALL, lw=style.WALL_WIDTH,
                 solid_capstyle="butt", zorder=2)
-    ax.plot(*record.robot_goal, marker="*", color=style.GOAL, ms=style.GOAL_SIZE, ls="",
-            markeredgecolor="#1b5e20", zorder=6.5)
+    goal = ax.plot(*record.robot_goal, marker="*", color=style.GOAL, ms=style.GOAL_SIZE, ls="",
+            markeredgecolor="#1b5e20", zorder=6.5)[0]
     x0, x1, y0, y1 = limits if limits is not None else view_limits(record)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
@@ -96,7 +104,7 @@ def draw_scene(ax, record: EpisodeRecord, limits=None, *, axis_labels: bool = Tr
     robot = ax.add_patch(Circle((np.nan, np.nan), record.robot_radius, facecolor=style.ROBOT,
                                 edgecolor=style.ROBOT_EDGE, lw=1.5, zorder=8))
     heading = line(color=style.ROBOT_EDGE, lw=2.5, solid_capstyle="round", zorder=9)
-    return SceneArtists(record, robot, heading, robot_trail, humans, ids, human_trails, plan,
+    return SceneArtists(record, goal, robot, heading, robot_trail, humans, ids, human_trails, plan,
                         predictions, collision_mask(record))
 
 
