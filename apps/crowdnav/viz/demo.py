@@ -59,8 +59,11 @@ def _env(scenario: str):
         raise ValueError(f"scenario must be a scenario set name or a doorway test index as a "
                          f"string of digits, got {scenario!r}")
     if scenario.isdigit():
-        return CrowdNavEnv(scenario_family="doorway", humans=DEMO_HUMANS, split="test"), \
-            int(scenario)
+        from crowdnav.sim.scenarios import scenario_seed
+
+        index = int(scenario)
+        scenario_seed("doorway", "test", DEMO_HUMANS, index)  # refuses an index out of range
+        return CrowdNavEnv(scenario_family="doorway", humans=DEMO_HUMANS, split="test"), index
     return CrowdNavEnv(scenario_set=scenario), 0
 
 

@@ -84,7 +84,8 @@ def snapshot_strip(record: EpisodeRecord, path: str | Path, *, panels: int = 5,
                  fontsize=style.TITLE_FONT_SIZE, fontweight="bold", x=left / fig_w, ha="left",
                  y=1 - 0.12 / fig_h, va="top")
     handles = legend_handles(record)
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), max(2, int(fig_w / 2.4))),
+    columns = min(len(handles), max(2, int(fig_w / 2.4)))
+    fig.legend(handles=handles, loc="lower center", ncol=columns,
                fontsize=style.LEGEND_FONT_SIZE, frameon=False, bbox_to_anchor=(0.5, 0.0))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -20,7 +20,7 @@ PLAN = "#1f5fd1"
 PREDICTION = "#27a844"
 WALL = "black"
 COLLISION = "#d62728"
-HEAD_START = "#8a5a00"
+HEAD_START = "#6a1b9a"
 """Text colour of the humans' head start (before the robot's clock starts)."""
 
 WALL_WIDTH = 3.0

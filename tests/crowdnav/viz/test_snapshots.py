@@ -1,0 +1,79 @@
+"""The paper-style snapshot strip: panel choice, one legend, titles in words, pixels drawn."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from crowdnav.sim.record import EpisodeRecord
+from crowdnav.viz import style
+from crowdnav.viz.snapshots import choose_snapshots, snapshot_strip
+from PIL import Image
+
+from .images import distinct_colours, pixels_near
+from .records import HEAD_START, synthetic_record
+
+
+def test_snapshots_span_the_robot_clock_and_catch_the_closest_approach():
+    rec = synthetic_record()
+    assert choose_snapshots(rec, 3) == [HEAD_START, 5, rec.n_steps]  # closest approach at 5
+    assert choose_snapshots(rec, 1) == [HEAD_START]
+    assert choose_snapshots(rec, 50) == list(range(HEAD_START, rec.n_steps + 1))
+    with pytest.raises(ValueError, match="panels must be an integer >= 1, got 0"):
+        choose_snapshots(rec, 0)
+
+
+def _strip(record, tmp_path, monkeypatch, **kwargs):
+    """Write a strip, recording the figure's panel titles and legends before it is closed."""
+    import matplotlib.pyplot as plt
+
+    seen = {}
+    close = plt.close
+
+    def spy(fig=None):
+        seen["titles"] = [ax.get_title(loc="left") for ax in fig.axes]
+        seen["legends"] = len(fig.legends) + sum(ax.get_legend() is not None for ax in fig.axes)
+        seen["suptitle"] = fig._suptitle.get_text()
+        close(fig)
+
+    monkeypatch.setattr(plt, "close", spy)
+    path = snapshot_strip(record, tmp_path / "strip.png", **kwargs)
+    return path, seen
+
+
+def test_the_strip_has_one_legend_and_titles_in_words(tmp_path, monkeypatch):
+    rec = synthetic_record()
+    path, seen = _strip(rec, tmp_path, monkeypatch, states=[2, 4, 5, 6])
+    assert seen["legends"] == 1
+    titles = [" ".join(t.split()) for t in seen["titles"]]
+    assert titles == ["t = 0.0 s: sets off for the goal; human 1 is in the door",
+                      "t = 1.0 s: waits for human 1 at the door",
+                      "t = 1.5 s: human 1 makes way at the door", "t = 2.0 s: reaches the goal"]
+    assert " ".join(seen["suptitle"].split()) == style.run_title(rec.meta, rec.n_humans)
+    assert "SICNav-p" in seen["suptitle"] and "Fig. 6" in seen["suptitle"]
+    image = np.asarray(Image.open(path).convert("RGB"))
+    for colour in (style.ROBOT, style.HUMAN, style.PLAN, style.PREDICTION, style.GOAL):
+        assert pixels_near(image, colour) > 20, colour
+
+
+def test_panels_fill_the_strip(tmp_path):
+    """Little white space: the panels' width follows the scene's aspect ratio, so the strip is
+    about as wide as its panels (plus margins), not a fixed width."""
+    rec = synthetic_record()
+    narrow = np.asarray(Image.open(snapshot_strip(rec, tmp_path / "a.png", states=[2, 6])))
+    wide = np.asarray(Image.open(snapshot_strip(rec, tmp_path / "b.png", states=[2, 3, 4, 6])))
+    per_panel = (wide.shape[1] - narrow.shape[1]) / 2
+    assert narrow.shape[1] < 2 * per_panel + 150  # margins < 150 px beside two panels
+
+
+def test_the_example_record_makes_a_strip(tmp_path):
+    rec = EpisodeRecord.load("docs/example_episode_record.json")
+    path = snapshot_strip(rec, tmp_path / "nested" / "example.png", panels=4)
+    image = np.asarray(Image.open(path).convert("RGB"))
+    assert distinct_colours(image) > 50
+    assert pixels_near(image, style.ROBOT) > 20 and pixels_near(image, style.HUMAN) > 20
+
+
+def test_states_outside_the_record_are_refused(tmp_path):
+    with pytest.raises(ValueError, match=r"states must be in \[0, 6\], got 9"):
+        snapshot_strip(synthetic_record(), tmp_path / "x.png", states=[2, 9])
+    assert not (tmp_path / "x.png").exists()
