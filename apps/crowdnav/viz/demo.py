@@ -30,7 +30,7 @@ DEMO_MAX_STEPS = 80
 QUICK_SCENARIOS = ("doorway-blocked",)
 QUICK_MAX_STEPS = 30
 DEMO_HUMANS = 3
-COMPILE_NOTE = "building the SICNav planner (first run compiles kernels, ~15 s)..."
+COMPILE_NOTE = "building the SICNav planner (first run compiles kernels, ~15-30 s)..."
 
 
 @dataclass(frozen=True)

@@ -92,7 +92,7 @@ def draw_scene(ax, record: EpisodeRecord, limits=None, *, axis_labels: bool = Tr
                          zorder=3) for _ in range(record.n_humans)]
     predictions = [line(color=style.PREDICTION, lw=style.PREDICTION_WIDTH, ls="--", marker="s",
                         ms=3.5, zorder=6.6) for _ in range(record.n_humans)]
-    plan = line(color=style.PLAN, lw=style.PLAN_WIDTH, marker="o", ms=4, zorder=8.5)
+    plan = line(color=style.PLAN, lw=style.PLAN_WIDTH, marker="o", ms=4, zorder=7.5)
     humans, ids = [], []
     for j, radius in enumerate(record.human_radii):
         disc = Circle((np.nan, np.nan), radius, facecolor=style.HUMAN, edgecolor=style.HUMAN_EDGE,
