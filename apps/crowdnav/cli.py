@@ -213,17 +213,17 @@ def _cmd_bench_planner(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from crowdnav.viz.demo import describe_runs, metrics_table, run_demo
+    from crowdnav.viz.demo import describe_files, metrics_table, run_demo
 
     if args.gif:
         print("note: --gif is no longer needed: the demo always writes GIFs", file=sys.stderr)
-    runs = run_demo(
+    result = run_demo(
         args.out, policies=None if args.planner is None else [args.planner],
         scenarios=None if args.scenario is None else [args.scenario], max_steps=args.max_steps,
         quick=args.quick, **_planner_config(args))  # fmt: skip
-    print(metrics_table(runs))
+    print(metrics_table(result.runs))
     print()
-    print(describe_runs(runs))
+    print(describe_files(result))
     return 0
 
 
@@ -279,8 +279,8 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
         description="Runs SICNav-p and MPC-CVMM on doorway test scene 0 and on the paper's Fig. 6 "
         "scene (doorway-blocked), prints their metrics and writes per run an animated GIF (and "
         "MP4 where imageio-ffmpeg is installed), a snapshot strip (PNG), the episode record "
-        "(JSON) and an HTML replay. About 20 s; the first run about 50 s (gcc compiles the "
-        "planner's ORCA kernels, cached).")
+        "(JSON) and an HTML replay, and per scene the two strips stacked (PNG). About 20 s; "
+        "the first run about 50 s (gcc compiles the planner's ORCA kernels, cached).")
     _verbose(d)
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("--planner", default=None, choices=_planners(),

@@ -3,19 +3,21 @@
 - `scene`: the drawing helpers shared by the animations and the snapshot strips (walls, goal,
   robot with its heading, humans with their ids, MPC plan, predicted human trajectories);
 - `story`: what is happening at a state, in words ("t = 2.0 s: waits for human 1 at the door");
-- `snapshots`: the paper-style strip of a few panels along an episode (Figs. 5 and 6);
+- `snapshots`: the paper-style strip of a few panels along an episode, and strips of several
+  policies stacked (Figs. 5 and 6);
 - `animation`: the animated GIF (and MP4 where `imageio-ffmpeg` is installed);
 - `style`: the one home of colours, sizes and the user-facing names of policies and scenarios;
 - `demo`: ``crowdnav demo`` (runs the episodes, prints metrics, writes all of the above).
 """
 
 from .animation import animation_frames, write_gif, write_mp4
-from .snapshots import choose_snapshots, snapshot_strip
+from .snapshots import choose_snapshots, comparison_strips, snapshot_strip
 from .story import describe_state
 
 __all__ = [
     "animation_frames",
     "choose_snapshots",
+    "comparison_strips",
     "describe_state",
     "snapshot_strip",
     "write_gif",

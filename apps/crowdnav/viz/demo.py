@@ -51,6 +51,15 @@ class DemoRun:
         return float(np.median(times) * 1e3) if times else None
 
 
+@dataclass(frozen=True)
+class DemoResult:
+    """The demo's runs (in order: scenario by scenario, policy by policy) and, per scenario run
+    with several policies, the stacked comparison strip (``<scenario>_comparison.png``)."""
+
+    runs: list[DemoRun]
+    comparisons: dict[str, Path] = field(default_factory=dict)
+
+
 def _env(scenario: str):
     """The env and scene index of a demo scenario (see `DEMO_SCENARIOS`)."""
     from crowdnav.sim.env import CrowdNavEnv
@@ -74,11 +83,12 @@ def _slug(scenario: str) -> str:
 def run_demo(out_dir: str | Path = "out/demo", *, policies: Sequence[str] | None = None,
              scenarios: Sequence[str] | None = None, max_steps: int | None = None,
              quick: bool = False, panels: int = 5, progress: TextIO | None = sys.stderr,
-             **planner_config) -> list[DemoRun]:
+             **planner_config) -> DemoResult:
     """Run every policy on every scenario and write, per run, into `out_dir`:
     ``<scenario>_<policy>.gif`` (and ``.mp4`` where `imageio-ffmpeg` is installed),
     ``<scenario>_<policy>_snapshots.png``, ``<scenario>_<policy>.json`` (the record) and
-    ``<scenario>_<policy>.html`` (the replay).
+    ``<scenario>_<policy>.html`` (the replay); per scenario with several policies, their
+    strips stacked in ``<scenario>_comparison.png`` (as the paper's Figs. 5 and 6).
 
     Defaults: `DEMO_POLICIES` on `DEMO_SCENARIOS`, at most `DEMO_MAX_STEPS` robot steps;
     `quick`: `QUICK_SCENARIOS` and `QUICK_MAX_STEPS` (explicit arguments still win).
@@ -107,9 +117,11 @@ def run_demo(out_dir: str | Path = "out/demo", *, policies: Sequence[str] | None
         lambda text: None)
     total = len(policies) * len(scenarios)
     runs: list[DemoRun] = []
+    comparisons: dict[str, Path] = {}
     built: set[str] = set()
     for scenario in scenarios:
         env, index = envs[scenario]
+        first = len(runs)
         for name in policies:
             label = f"[{len(runs) + 1}/{total}] {name} on {_slug(scenario)}"
             if name.startswith("sicnav") and not built & {"sicnav-p", "sicnav-np"}:
@@ -125,7 +137,13 @@ def run_demo(out_dir: str | Path = "out/demo", *, policies: Sequence[str] | None
             _write(run, out / f"{_slug(scenario)}_{name}", panels)
             say(f"{label}: wrote {len(run.files)} files in {time.perf_counter() - t0:.1f} s")
             runs.append(run)
-    return runs
+        if len(runs) - first > 1:
+            from .snapshots import comparison_strips
+
+            comparisons[scenario] = comparison_strips(
+                [r.record for r in runs[first:]], out / f"{_slug(scenario)}_comparison.png",
+                panels=panels)
+    return DemoResult(runs, comparisons)
 
 
 def _run(env, index: int, name: str, scenario: str, max_steps: int, config: dict) -> DemoRun:
@@ -189,10 +207,13 @@ def metrics_table(runs: Sequence[DemoRun]) -> str:
     return "\n".join(line(r) for r in rows)
 
 
-def describe_runs(runs: Sequence[DemoRun]) -> str:
+def describe_files(result: DemoResult) -> str:
     """What each run is, in the user's words, and the files written for it."""
     lines = []
-    for run in runs:
+    for run in result.runs:
         lines.append(style.run_title(run.record.meta, run.record.n_humans))
-        lines += [f"  {kind:9s} {path}" for kind, path in run.files.items()]
+        lines += [f"  {kind:10s} {path}" for kind, path in run.files.items()]
+    for scenario, path in result.comparisons.items():
+        lines.append(f"{_slug(scenario)}, the policies side by side")
+        lines.append(f"  {'comparison':10s} {path}")
     return "\n".join(lines)

@@ -4,6 +4,7 @@ side, each titled with what happens (`story.describe_state`), one legend for the
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -43,47 +44,72 @@ def snapshot_strip(record: EpisodeRecord, path: str | Path, *, panels: int = 5,
     """Write the strip of `record` at `states` (default `choose_snapshots(record, panels)`)
     to `path` (PNG, or any format matplotlib writes); the title defaults to policy and scenario
     in the user's words."""
+    states = choose_snapshots(record, panels) if states is None else list(states)
+    title = title or style.run_title(record.meta, record.n_humans)
+    return _write_rows([(record, states, None)], path, title, view_limits(record), dpi)
+
+
+def comparison_strips(records: Sequence[EpisodeRecord], path: str | Path, *, panels: int = 5,
+                      title: str | None = None, dpi: int = 110) -> Path:
+    """Write one strip per record, stacked (like the paper's Figs. 5 and 6: (a) SICNav-p,
+    (b) MPC-CVMM on the same scene), with one view and one legend; each row is labelled with
+    its policy and the title defaults to the first record's scenario."""
+    records = list(records)
+    if not records:
+        raise ValueError("records must hold at least one EpisodeRecord, got none")
+    limits = np.array([view_limits(r) for r in records])
+    union = (limits[:, 0].min(), limits[:, 1].max(), limits[:, 2].min(), limits[:, 3].max())
+    rows = [(r, choose_snapshots(r, panels), f"({chr(ord('a') + i)}) {style.policy_title(r.meta)}")
+            for i, r in enumerate(records)]
+    title = title or style.scenario_title(records[0].meta, records[0].n_humans)
+    return _write_rows(rows, path, title[:1].upper() + title[1:], union, dpi)
+
+
+def _write_rows(rows, path, title: str, limits, dpi: int) -> Path:
+    """The figure: rows of (record, states, row label or None) side-by-side panels."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    states = choose_snapshots(record, panels) if states is None else list(states)
-    if not states:
-        raise ValueError("states must name at least one state index, got []")
-    for k in states:
-        if not 0 <= k <= record.n_steps:
-            raise ValueError(f"states must be in [0, {record.n_steps}], got {k}")
-    limits = view_limits(record)
-    aspect = (limits[1] - limits[0]) / (limits[3] - limits[2])
-    width = PANEL_HEIGHT * aspect
-    n = len(states)
-    # Margins in inches: y label left, panel captions and the title on top, x labels and the
-    # legend below.
-    left, right, gap, bottom = 0.6, 0.15, 0.12, 1.35
+    for record, states, _ in rows:
+        if not states:
+            raise ValueError("states must name at least one state index, got []")
+        for k in states:
+            if not 0 <= k <= record.n_steps:
+                raise ValueError(f"states must be in [0, {record.n_steps}], got {k}")
+    width = PANEL_HEIGHT * (limits[1] - limits[0]) / (limits[3] - limits[2])
+    n = max(len(states) for _, states, _ in rows)
+    # Inches: y label left; per row, its label and the panel captions on top and the x labels
+    # below; the title on top and the legend at the bottom of the figure.
+    left, right, gap, legend, xlabels, captions = 0.6, 0.15, 0.12, 0.75, 0.55, 0.62
+    label = 0.3 if rows[0][2] else 0.0
     fig_w = left + n * width + (n - 1) * gap + right
-    title = textwrap.fill(title or style.run_title(record.meta, record.n_humans),
-                          int((fig_w - left) * 72 / (0.62 * style.TITLE_FONT_SIZE)))
-    top = 0.8 + 0.22 * (title.count("\n") + 1)
-    fig_h = bottom + PANEL_HEIGHT + top
+    title = textwrap.fill(title, int((fig_w - left) * 72 / (0.62 * style.TITLE_FONT_SIZE)))
+    head = 0.25 + 0.22 * (title.count("\n") + 1)
+    row_h = label + captions + PANEL_HEIGHT + xlabels
+    fig_h = head + len(rows) * row_h + legend
     fig = plt.figure(figsize=(fig_w, fig_h))
     chars = max(14, int(width * 72 / (0.55 * style.CAPTION_FONT_SIZE)))
-    for i, k in enumerate(states):
-        ax = fig.add_axes(((left + i * (width + gap)) / fig_w, bottom / fig_h,
-                           width / fig_w, PANEL_HEIGHT / fig_h))
-        artists = draw_scene(ax, record, limits, axis_labels=False)
-        show_state(artists, k)
-        ax.set_xlabel("x (m)")
-        if i == 0:
-            ax.set_ylabel("y (m)")
-        else:
-            ax.tick_params(labelleft=False)
-        ax.set_title(textwrap.fill(describe_state(record, k), chars),
-                     fontsize=style.CAPTION_FONT_SIZE, loc="left")
-    fig.suptitle(title,
-                 fontsize=style.TITLE_FONT_SIZE, fontweight="bold", x=left / fig_w, ha="left",
-                 y=1 - 0.12 / fig_h, va="top")
-    handles = legend_handles(record)
+    for r, (record, states, row_label) in enumerate(rows):
+        bottom = fig_h - head - (r + 1) * row_h + xlabels
+        if row_label:
+            fig.text(left / fig_w, (bottom + PANEL_HEIGHT + captions + label * 0.3) / fig_h,
+                     row_label, fontsize=style.TITLE_FONT_SIZE - 1, fontweight="bold")
+        for i, k in enumerate(states):
+            ax = fig.add_axes(((left + i * (width + gap)) / fig_w, bottom / fig_h,
+                               width / fig_w, PANEL_HEIGHT / fig_h))
+            show_state(draw_scene(ax, record, limits, axis_labels=False), k)
+            ax.set_xlabel("x (m)")
+            if i == 0:
+                ax.set_ylabel("y (m)")
+            else:
+                ax.tick_params(labelleft=False)
+            ax.set_title(textwrap.fill(describe_state(record, k), chars),
+                         fontsize=style.CAPTION_FONT_SIZE, loc="left")
+    fig.suptitle(title, fontsize=style.TITLE_FONT_SIZE, fontweight="bold", x=left / fig_w,
+                 ha="left", y=1 - 0.12 / fig_h, va="top")
+    handles = max((legend_handles(record) for record, _, _ in rows), key=len)
     columns = min(len(handles), max(2, int(fig_w / 2.4)))
     fig.legend(handles=handles, loc="lower center", ncol=columns,
                fontsize=style.LEGEND_FONT_SIZE, frameon=False, bbox_to_anchor=(0.5, 0.0))

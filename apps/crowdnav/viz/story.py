@@ -17,6 +17,9 @@ CLOSE = 0.45
 """A human whose surface is closer than this (m) to the robot's is being passed or waited for."""
 AT_DOOR = 0.7
 """The robot (or a human) within this distance (m) of a door's centre is at the door."""
+BESIDE = 0.5
+"""A human is beside the robot when the cosine of its bearing from the robot's heading is within
++-BESIDE (60 to 120 degrees off); ahead above it, behind below."""
 MAKES_WAY_SPEED = 0.1
 """A close human moving away from the robot faster than this (m/s) makes way."""
 DOOR_GAPS = (0.5, 2.5)
@@ -103,7 +106,8 @@ def _activity(record: EpisodeRecord, k: int) -> str:
         gaps = np.linalg.norm(offsets, axis=1) - record.robot_radius - record.human_radii
         j = int(np.argmin(gaps))
         heading = np.array([np.cos(record.robot_headings[k]), np.sin(record.robot_headings[k])])
-        nearest = (j, float(gaps[j]), bool(offsets[j] @ heading > 0))
+        cos = float(offsets[j] @ heading / max(float(np.linalg.norm(offsets[j])), 1e-9))
+        nearest = (j, float(gaps[j]), cos)
     if collision_mask(record)[k]:
         return f"touches human {human_label(nearest[0])}"
     if k == head:
@@ -117,15 +121,17 @@ def _activity(record: EpisodeRecord, k: int) -> str:
     if nearest is not None and nearest[1] < CLOSE + 0.5 and backing:
         return f"backs away from human {human_label(nearest[0])}" + place
     if speed < WAIT_SPEED:
-        if nearest is not None and nearest[2] and nearest[1] < CLOSE + 0.5:
+        if nearest is not None and nearest[2] > 0 and nearest[1] < CLOSE + 0.5:
             return f"waits for human {human_label(nearest[0])}" + place
         return "stands still" + place
     if nearest is not None and nearest[1] < CLOSE:
-        j, _, ahead = nearest
-        if not ahead:
+        j, _, cos = nearest
+        if cos < -BESIDE:
             return f"moves on{place}, human {human_label(j)} close behind"
         if _makes_way(record, k, j):
             return f"human {human_label(j)} makes way{place}"
+        if cos > BESIDE:
+            return f"comes close to human {human_label(j)}{place}"
         return f"passes human {human_label(j)}{place}"
     if reached_goal(robot, record.robot_goal, 3 * record.robot_radius):
         return "arrives at the goal"

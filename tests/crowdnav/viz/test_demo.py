@@ -18,12 +18,13 @@ from .images import pixels_near
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
     progress = io.StringIO()
-    runs = demo.run_demo(out, quick=True, progress=progress)
-    return out, runs, progress.getvalue()
+    result = demo.run_demo(out, quick=True, progress=progress)
+    return out, result, progress.getvalue()
 
 
 def test_quick_demo_runs_both_planners_on_the_fig6_scene(quick):
-    out, runs, _ = quick
+    out, result, _ = quick
+    runs = result.runs
     assert [(r.policy, r.scenario) for r in runs] == [
         ("sicnav-p", "doorway-blocked"), ("mpc-cvmm", "doorway-blocked")]
     for run in runs:
@@ -34,8 +35,12 @@ def test_quick_demo_runs_both_planners_on_the_fig6_scene(quick):
 
 
 def test_quick_demo_writes_every_file_of_every_run(quick):
-    out, runs, _ = quick
-    for run in runs:
+    out, result, _ = quick
+    assert result.comparisons == {"doorway-blocked": out / "doorway-blocked_comparison.png"}
+    both = np.asarray(Image.open(result.comparisons["doorway-blocked"]).convert("RGB"))
+    one = np.asarray(Image.open(result.runs[0].files["snapshots"]).convert("RGB"))
+    assert both.shape[0] > 1.7 * one.shape[0]  # two rows of panels
+    for run in result.runs:
         stem = out / f"doorway-blocked_{run.policy}"
         expected = {"record": stem.with_suffix(".json"), "gif": stem.with_suffix(".gif"),
                     "snapshots": out / f"{stem.name}_snapshots.png"}
@@ -70,7 +75,8 @@ def test_progress_lines_name_the_compile_before_the_first_planner_run(quick):
 
 
 def test_metrics_table_has_a_row_per_run(quick):
-    _, runs, _ = quick
+    _, result, _ = quick
+    runs = result.runs
     table = demo.metrics_table(runs).splitlines()
     assert "success" in table[0] and "min. dist." in table[0] and "decision" in table[0]
     rows = table[2:]
@@ -94,6 +100,7 @@ def test_cli_demo_one_planner_and_the_old_gif_flag(tmp_path, capsys):
     assert record.robot_steps == 5
     assert Image.open(tmp_path / "doorway-blocked_mpc-cvmm.gif").n_frames == record.n_steps + 1
     assert not list(tmp_path.glob("*sicnav*"))
+    assert not list(tmp_path.glob("*comparison*"))  # one policy: nothing to compare
 
 
 @pytest.mark.parametrize("kwargs, message", [

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from crowdnav.sim.record import EpisodeRecord
 from crowdnav.viz import style
-from crowdnav.viz.snapshots import choose_snapshots, snapshot_strip
+from crowdnav.viz.snapshots import choose_snapshots, comparison_strips, snapshot_strip
 from PIL import Image
 
 from .images import distinct_colours, pixels_near
@@ -77,3 +77,27 @@ def test_states_outside_the_record_are_refused(tmp_path):
     with pytest.raises(ValueError, match=r"states must be in \[0, 6\], got 9"):
         snapshot_strip(synthetic_record(), tmp_path / "x.png", states=[2, 9])
     assert not (tmp_path / "x.png").exists()
+
+
+def test_comparison_stacks_one_row_per_record_with_one_legend(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    rec = synthetic_record()
+    other = EpisodeRecord.from_dict({**rec.to_dict(), "meta": {"policy": "mpc-cvmm",
+                                                               "scenario": "doorway-blocked"}})
+    seen = {}
+    close = plt.close
+
+    def spy(fig=None):
+        seen["texts"] = [t.get_text() for t in fig.texts if t is not fig._suptitle]
+        seen["axes"] = len(fig.axes)
+        seen["legends"] = len(fig.legends)
+        close(fig)
+
+    monkeypatch.setattr(plt, "close", spy)
+    comparison_strips([rec, other], tmp_path / "both.png", panels=3)
+    assert seen["axes"] == 6 and seen["legends"] == 1
+    assert seen["texts"] == ["(a) " + style.POLICY_TITLES["sicnav-p"],
+                             "(b) " + style.POLICY_TITLES["mpc-cvmm"]]
+    with pytest.raises(ValueError, match="records must hold at least one EpisodeRecord"):
+        comparison_strips([], tmp_path / "none.png")
