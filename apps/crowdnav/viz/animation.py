@@ -50,11 +50,13 @@ def animation_frames(record: EpisodeRecord, *, dpi: int = 90) -> Iterator[np.nda
                           va="top", family="monospace")
     caption = fig.text(x_side, 1 - (top + 2.4) / fig_h, "", fontsize=style.CAPTION_FONT_SIZE + 1,
                        va="top")
+    status = fig.text(x_side, 1 - (top + 3.1) / fig_h, "", fontsize=style.LEGEND_FONT_SIZE + 1,
+                      va="top", color="#424242")
     fig.legend(handles=legend_handles(record), loc="lower left", fontsize=style.LEGEND_FONT_SIZE,
                bbox_to_anchor=(x_side - 0.01, bottom / fig_h), frameon=False, borderaxespad=0)
     # Blitting: the still parts (walls, axes, titles, legend) are drawn once; each frame
     # redraws only the moving artists on that background (text drawing dominates otherwise).
-    moving = [*artists.moving(), clock_text, caption]
+    moving = [*artists.moving(), clock_text, caption, status]
     for artist in moving:
         artist.set_animated(True)
     fig.canvas.draw()
@@ -68,12 +70,25 @@ def animation_frames(record: EpisodeRecord, *, dpi: int = 90) -> Iterator[np.nda
             clock_text.set_color(style.HEAD_START if head_start else "black")
             caption.set_text(wrap(activity(record, k), style.CAPTION_FONT_SIZE + 1))
             caption.set_color(style.HEAD_START if head_start else "black")
+            status.set_text(_status(record, k))
             fig.canvas.restore_region(background)
             for artist in moving:
                 fig.draw_artist(artist)
             yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     finally:
         plt.close(fig)
+
+
+def _status(record: EpisodeRecord, k: int) -> str:
+    """Robot speed and the nearest human's surface distance at state k."""
+    speed = float(np.linalg.norm(record.robot_velocities[k]))
+    text = f"robot speed {speed:.2f} m/s"
+    if record.n_humans:
+        gaps = (np.linalg.norm(record.human_positions[k] - record.robot_positions[k], axis=1)
+                - record.robot_radius - record.human_radii)
+        j = int(np.argmin(gaps))
+        text += f"\nnearest human: {style.human_label(j)}, {gaps[j]:.2f} m apart"
+    return text
 
 
 def write_gif(record: EpisodeRecord, path: str | Path, *, dpi: int = 90) -> Path:

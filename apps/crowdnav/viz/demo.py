@@ -143,6 +143,7 @@ def run_demo(out_dir: str | Path = "out/demo", *, policies: Sequence[str] | None
             comparisons[scenario] = comparison_strips(
                 [r.record for r in runs[first:]], out / f"{_slug(scenario)}_comparison.png",
                 panels=panels)
+            say(f"{_slug(scenario)}: wrote the comparison strip")
     return DemoResult(runs, comparisons)
 
 
