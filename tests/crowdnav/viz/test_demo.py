@@ -48,6 +48,11 @@ def test_quick_demo_writes_every_file_of_every_run(quick):
             assert run.files[kind] == path and path.stat().st_size > 0, kind
         assert set(run.files) - set(expected) <= {"mp4", "replay"}
         assert ("mp4" in run.files) == demo_mp4_available()
+        # The replay is written as soon as crowdnav.viz.replay exists (built separately).
+        assert ("replay" in run.files) == replay_available()
+        if "replay" in run.files:
+            assert run.files["replay"] == stem.with_suffix(".html")
+            assert run.files["replay"].stat().st_size > 0
         saved = EpisodeRecord.load(run.files["record"])
         assert saved.equals(run.record)
         gif = Image.open(run.files["gif"])
@@ -57,6 +62,12 @@ def test_quick_demo_writes_every_file_of_every_run(quick):
         assert pixels_near(frame, style.ROBOT) > 50 and pixels_near(frame, style.HUMAN) > 50
         strip = np.asarray(Image.open(run.files["snapshots"]).convert("RGB"))
         assert pixels_near(strip, style.PLAN) > 50 and pixels_near(strip, style.PREDICTION) > 50
+
+
+def replay_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("crowdnav.viz.replay") is not None
 
 
 def demo_mp4_available() -> bool:
