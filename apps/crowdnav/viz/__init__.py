@@ -11,14 +11,22 @@
 """
 
 from .animation import animation_frames, write_gif, write_mp4
-from .snapshots import choose_snapshots, comparison_strips, snapshot_strip
+from .snapshots import (
+    choose_snapshots,
+    comparison_figure,
+    comparison_strips,
+    snapshot_figure,
+    snapshot_strip,
+)
 from .story import describe_state
 
 __all__ = [
     "animation_frames",
     "choose_snapshots",
+    "comparison_figure",
     "comparison_strips",
     "describe_state",
+    "snapshot_figure",
     "snapshot_strip",
     "write_gif",
     "write_mp4",

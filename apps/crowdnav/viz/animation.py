@@ -24,18 +24,17 @@ HOLD_LAST = 2.0
 """Seconds the last frame stays up before the animation loops."""
 
 
-def animation_frames(record: EpisodeRecord, *, dpi: int = 90) -> Iterator[np.ndarray]:
+def animation_frames(record: EpisodeRecord, *, dpi: int = 100) -> Iterator[np.ndarray]:
     """RGB frames (H, W, 3) uint8, one per recorded state 0..T-1."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     limits = view_limits(record)
     width = SCENE_HEIGHT * (limits[1] - limits[0]) / (limits[3] - limits[2])
     left, gap, top, bottom = 0.6, 0.25, 0.2, 0.5
     fig_w, fig_h = left + width + gap + SIDE_WIDTH, bottom + SCENE_HEIGHT + top
-    fig = plt.figure(figsize=(fig_w, fig_h))
+    fig = Figure(figsize=(fig_w, fig_h), dpi=dpi)  # without pyplot: no global state
+    FigureCanvasAgg(fig)
     ax = fig.add_axes((left / fig_w, bottom / fig_h, width / fig_w, SCENE_HEIGHT / fig_h))
     artists = draw_scene(ax, record, limits)
     x_side = (left + width + gap) / fig_w
@@ -61,22 +60,19 @@ def animation_frames(record: EpisodeRecord, *, dpi: int = 90) -> Iterator[np.nda
         artist.set_animated(True)
     fig.canvas.draw()
     background = fig.canvas.copy_from_bbox(fig.bbox)
-    try:
-        for k in range(record.n_steps + 1):
-            show_state(artists, k)
-            head_start = k < record.head_start_steps
-            t = f"t = {format_time(float(record.times[k]))} s"
-            clock_text.set_text(f"humans' head start\n{t}" if head_start else t)
-            clock_text.set_color(style.HEAD_START if head_start else "black")
-            caption.set_text(wrap(activity(record, k), style.CAPTION_FONT_SIZE + 1))
-            caption.set_color(style.HEAD_START if head_start else "black")
-            status.set_text(_status(record, k))
-            fig.canvas.restore_region(background)
-            for artist in moving:
-                fig.draw_artist(artist)
-            yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    finally:
-        plt.close(fig)
+    for k in range(record.n_steps + 1):
+        show_state(artists, k)
+        head_start = k < record.head_start_steps
+        t = f"t = {format_time(float(record.times[k]))} s"
+        clock_text.set_text(f"humans' head start\n{t}" if head_start else t)
+        clock_text.set_color(style.HEAD_START if head_start else "black")
+        caption.set_text(wrap(activity(record, k), style.CAPTION_FONT_SIZE + 1))
+        caption.set_color(style.HEAD_START if head_start else "black")
+        status.set_text(_status(record, k))
+        fig.canvas.restore_region(background)
+        for artist in moving:
+            fig.draw_artist(artist)
+        yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
 
 def _status(record: EpisodeRecord, k: int) -> str:
@@ -91,7 +87,7 @@ def _status(record: EpisodeRecord, k: int) -> str:
     return text
 
 
-def write_gif(record: EpisodeRecord, path: str | Path, *, dpi: int = 90) -> Path:
+def write_gif(record: EpisodeRecord, path: str | Path, *, dpi: int = 100) -> Path:
     """Write the animation as a looping GIF at real time (one frame per state, `dt` apart;
     the last held `HOLD_LAST` s)."""
     from PIL import Image
@@ -116,7 +112,7 @@ def mp4_available() -> bool:
     return True
 
 
-def write_mp4(record: EpisodeRecord, path: str | Path, *, dpi: int = 90) -> Path | None:
+def write_mp4(record: EpisodeRecord, path: str | Path, *, dpi: int = 100) -> Path | None:
     """Write the animation as an H.264 MP4 at real time (the last frame held `HOLD_LAST` s);
     None, writing nothing, when `imageio-ffmpeg` is not installed."""
     if not mp4_available():

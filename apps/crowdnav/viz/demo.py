@@ -113,8 +113,12 @@ def run_demo(out_dir: str | Path = "out/demo", *, policies: Sequence[str] | None
     envs = {s: _env(s) for s in scenarios}  # refuses an unknown scenario before writing
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    say = (lambda text: (progress.write(text + "\n"), progress.flush())) if progress else (
-        lambda text: None)
+
+    def say(text: str) -> None:
+        if progress is not None:
+            progress.write(text + "\n")
+            progress.flush()
+
     total = len(policies) * len(scenarios)
     runs: list[DemoRun] = []
     comparisons: dict[str, Path] = {}

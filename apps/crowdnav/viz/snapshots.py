@@ -38,22 +38,28 @@ def choose_snapshots(record: EpisodeRecord, panels: int = 5) -> list[int]:
     return picks
 
 
+def snapshot_figure(record: EpisodeRecord, *, panels: int = 5, states: list[int] | None = None,
+                    title: str | None = None):
+    """The strip of `record` at `states` (default `choose_snapshots(record, panels)`) as a
+    matplotlib `Figure`; the title defaults to policy and scenario in the user's words."""
+    states = choose_snapshots(record, panels) if states is None else list(states)
+    title = title or style.run_title(record.meta, record.n_humans)
+    return _rows_figure([(record, states, None)], title, view_limits(record))
+
+
 def snapshot_strip(record: EpisodeRecord, path: str | Path, *, panels: int = 5,
                    states: list[int] | None = None, title: str | None = None,
                    dpi: int = 110) -> Path:
-    """Write the strip of `record` at `states` (default `choose_snapshots(record, panels)`)
-    to `path` (PNG, or any format matplotlib writes); the title defaults to policy and scenario
-    in the user's words."""
-    states = choose_snapshots(record, panels) if states is None else list(states)
-    title = title or style.run_title(record.meta, record.n_humans)
-    return _write_rows([(record, states, None)], path, title, view_limits(record), dpi)
+    """Write `snapshot_figure` to `path` (PNG, or any format matplotlib writes)."""
+    return _save(snapshot_figure(record, panels=panels, states=states, title=title), path, dpi)
 
 
-def comparison_strips(records: Sequence[EpisodeRecord], path: str | Path, *, panels: int = 5,
-                      title: str | None = None, dpi: int = 110) -> Path:
-    """Write one strip per record, stacked (like the paper's Figs. 5 and 6: (a) SICNav-p,
-    (b) MPC-CVMM on the same scene), with one view and one legend; each row is labelled with
-    its policy and the title defaults to the first record's scenario."""
+def comparison_figure(records: Sequence[EpisodeRecord], *, panels: int = 5,
+                      title: str | None = None):
+    """One strip per record, stacked (like the paper's Figs. 5 and 6: (a) SICNav-p,
+    (b) MPC-CVMM on the same scene), with one view and one legend, as a matplotlib `Figure`;
+    each row is labelled with its policy and the title defaults to the first record's
+    scenario."""
     records = list(records)
     if not records:
         raise ValueError("records must hold at least one EpisodeRecord, got none")
@@ -62,15 +68,26 @@ def comparison_strips(records: Sequence[EpisodeRecord], path: str | Path, *, pan
     rows = [(r, choose_snapshots(r, panels), f"({chr(ord('a') + i)}) {style.policy_title(r.meta)}")
             for i, r in enumerate(records)]
     title = title or style.scenario_title(records[0].meta, records[0].n_humans)
-    return _write_rows(rows, path, title[:1].upper() + title[1:], union, dpi)
+    return _rows_figure(rows, title[:1].upper() + title[1:], union)
 
 
-def _write_rows(rows, path, title: str, limits, dpi: int) -> Path:
-    """The figure: rows of (record, states, row label or None) side-by-side panels."""
-    import matplotlib
+def comparison_strips(records: Sequence[EpisodeRecord], path: str | Path, *, panels: int = 5,
+                      title: str | None = None, dpi: int = 110) -> Path:
+    """Write `comparison_figure` to `path`."""
+    return _save(comparison_figure(records, panels=panels, title=title), path, dpi)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def _save(fig, path: str | Path, dpi: int) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def _rows_figure(rows, title: str, limits):
+    """Rows of (record, states, row label or None) side-by-side panels; a `Figure` made
+    without pyplot (no global state, no backend switch)."""
+    from matplotlib.figure import Figure
 
     for record, states, _ in rows:
         if not states:
@@ -89,7 +106,7 @@ def _write_rows(rows, path, title: str, limits, dpi: int) -> Path:
     head = 0.25 + 0.22 * (title.count("\n") + 1)
     row_h = label + captions + PANEL_HEIGHT + xlabels
     fig_h = head + len(rows) * row_h + legend
-    fig = plt.figure(figsize=(fig_w, fig_h))
+    fig = Figure(figsize=(fig_w, fig_h))
     chars = max(14, int(width * 72 / (0.55 * style.CAPTION_FONT_SIZE)))
     for r, (record, states, row_label) in enumerate(rows):
         bottom = fig_h - head - (r + 1) * row_h + xlabels
@@ -113,8 +130,4 @@ def _write_rows(rows, path, title: str, limits, dpi: int) -> Path:
     columns = min(len(handles), max(2, int(fig_w / 2.4)))
     fig.legend(handles=handles, loc="lower center", ncol=columns,
                fontsize=style.LEGEND_FONT_SIZE, frameon=False, bbox_to_anchor=(0.5, 0.0))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    return fig

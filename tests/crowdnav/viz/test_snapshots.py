@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 from crowdnav.sim.record import EpisodeRecord
 from crowdnav.viz import style
-from crowdnav.viz.snapshots import choose_snapshots, comparison_strips, snapshot_strip
+from crowdnav.viz.snapshots import (
+    choose_snapshots,
+    comparison_figure,
+    comparison_strips,
+    snapshot_figure,
+    snapshot_strip,
+)
 from PIL import Image
 
 from .images import distinct_colours, pixels_near
@@ -22,34 +28,18 @@ def test_snapshots_span_the_robot_clock_and_catch_the_closest_approach():
         choose_snapshots(rec, 0)
 
 
-def _strip(record, tmp_path, monkeypatch, **kwargs):
-    """Write a strip, recording the figure's panel titles and legends before it is closed."""
-    import matplotlib.pyplot as plt
-
-    seen = {}
-    close = plt.close
-
-    def spy(fig=None):
-        seen["titles"] = [ax.get_title(loc="left") for ax in fig.axes]
-        seen["legends"] = len(fig.legends) + sum(ax.get_legend() is not None for ax in fig.axes)
-        seen["suptitle"] = fig._suptitle.get_text()
-        close(fig)
-
-    monkeypatch.setattr(plt, "close", spy)
-    path = snapshot_strip(record, tmp_path / "strip.png", **kwargs)
-    return path, seen
-
-
-def test_the_strip_has_one_legend_and_titles_in_words(tmp_path, monkeypatch):
+def test_the_strip_has_one_legend_and_titles_in_words(tmp_path):
     rec = synthetic_record()
-    path, seen = _strip(rec, tmp_path, monkeypatch, states=[2, 4, 5, 6])
-    assert seen["legends"] == 1
-    titles = [" ".join(t.split()) for t in seen["titles"]]
+    fig = snapshot_figure(rec, states=[2, 4, 5, 6])
+    assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    titles = [" ".join(ax.get_title(loc="left").split()) for ax in fig.axes]
     assert titles == ["t = 0.0 s: sets off for the goal; human 1 is in the door",
                       "t = 1.0 s: waits for human 1 at the door",
                       "t = 1.5 s: human 1 makes way at the door", "t = 2.0 s: reaches the goal"]
-    assert " ".join(seen["suptitle"].split()) == style.run_title(rec.meta, rec.n_humans)
-    assert "SICNav-p" in seen["suptitle"] and "Fig. 6" in seen["suptitle"]
+    suptitle = " ".join(fig._suptitle.get_text().split())
+    assert suptitle == style.run_title(rec.meta, rec.n_humans)
+    assert "SICNav-p" in suptitle and "Fig. 6" in suptitle
+    path = snapshot_strip(rec, tmp_path / "strip.png", states=[2, 4, 5, 6])
     image = np.asarray(Image.open(path).convert("RGB"))
     for colour in (style.ROBOT, style.HUMAN, style.PLAN, style.PREDICTION, style.GOAL):
         assert pixels_near(image, colour) > 20, colour
@@ -79,25 +69,16 @@ def test_states_outside_the_record_are_refused(tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
-def test_comparison_stacks_one_row_per_record_with_one_legend(tmp_path, monkeypatch):
-    import matplotlib.pyplot as plt
-
+def test_comparison_stacks_one_row_per_record_with_one_legend(tmp_path):
     rec = synthetic_record()
     other = EpisodeRecord.from_dict({**rec.to_dict(), "meta": {"policy": "mpc-cvmm",
                                                                "scenario": "doorway-blocked"}})
-    seen = {}
-    close = plt.close
-
-    def spy(fig=None):
-        seen["texts"] = [t.get_text() for t in fig.texts if t is not fig._suptitle]
-        seen["axes"] = len(fig.axes)
-        seen["legends"] = len(fig.legends)
-        close(fig)
-
-    monkeypatch.setattr(plt, "close", spy)
-    comparison_strips([rec, other], tmp_path / "both.png", panels=3)
-    assert seen["axes"] == 6 and seen["legends"] == 1
-    assert seen["texts"] == ["(a) " + style.POLICY_TITLES["sicnav-p"],
-                             "(b) " + style.POLICY_TITLES["mpc-cvmm"]]
+    fig = comparison_figure([rec, other], panels=3)
+    assert len(fig.axes) == 6 and len(fig.legends) == 1
+    assert [t.get_text() for t in fig.texts if t is not fig._suptitle] == [
+        "(a) " + style.POLICY_TITLES["sicnav-p"], "(b) " + style.POLICY_TITLES["mpc-cvmm"]]
+    # The rows share one view, so that positions compare across policies.
+    assert len({ax.get_xlim() + ax.get_ylim() for ax in fig.axes}) == 1
+    assert comparison_strips([rec, other], tmp_path / "both.png").stat().st_size > 0
     with pytest.raises(ValueError, match="records must hold at least one EpisodeRecord"):
         comparison_strips([], tmp_path / "none.png")
