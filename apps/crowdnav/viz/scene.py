@@ -147,7 +147,8 @@ def show_state(artists: SceneArtists, k: int) -> None:
 
 
 def legend_handles(record: EpisodeRecord) -> list:
-    """Legend entries for what `draw_scene` draws (plan and predictions only if recorded)."""
+    """Legend entries for what `draw_scene` draws (walls, plan and predictions only if
+    recorded)."""
     from matplotlib.lines import Line2D
 
     marker = lambda **kw: Line2D([], [], ls="", **kw)
@@ -158,8 +159,9 @@ def legend_handles(record: EpisodeRecord) -> list:
                label="human (grey disc, number: id)"),
         marker(marker="*", ms=style.GOAL_SIZE, color=style.GOAL, markeredgecolor="#1b5e20",
                label="robot goal"),
-        Line2D([], [], color=style.WALL, lw=style.WALL_WIDTH, label="wall"),
     ]
+    if record.obstacles.shape[0]:
+        handles.append(Line2D([], [], color=style.WALL, lw=style.WALL_WIDTH, label="wall"))
     horizon = plan_horizon(record)
     if horizon is not None:
         handles.append(Line2D([], [], color=style.PLAN, lw=style.PLAN_WIDTH, marker="o", ms=4,

@@ -111,6 +111,9 @@ def test_legend_names_the_plan_horizon_from_the_record_and_the_human_colour():
     assert "robot's MPC plan (next 1.5 s)" in labels
     assert "predicted human trajectories" in labels
     assert any(label.startswith("human (grey disc") for label in labels)
+    assert "wall" in labels
+    open_floor = EpisodeRecord.from_dict({**rec.to_dict(), "obstacles": []})
+    assert "wall" not in [h.get_label() for h in legend_handles(open_floor)]
     # A record without plans (the shipped example: a trivial policy) has no plan entries.
     example = EpisodeRecord.load(EXAMPLE)
     labels = [h.get_label() for h in legend_handles(example)]
