@@ -45,3 +45,17 @@ def test_the_doorway_door_is_found_from_its_walls():
 def test_a_state_outside_the_record_is_refused():
     with pytest.raises(IndexError, match=r"state index must be in \[0, 6\], got -1"):
         describe_state(synthetic_record(), -1)
+
+
+def test_a_record_without_humans_is_told_and_drawn(tmp_path):
+    from crowdnav.viz import snapshot_strip, write_gif
+
+    data = synthetic_record().to_dict()
+    data["humans"] = {"radii": [], "positions": [[] for _ in range(7)],
+                      "velocities": [[] for _ in range(7)]}
+    data.pop("predictions")
+    rec = EpisodeRecord.from_dict(data)
+    assert describe_state(rec, 4) == "t = 1.0 s: stands still at the door"
+    assert describe_state(rec, 6) == "t = 2.0 s: reaches the goal"
+    assert snapshot_strip(rec, tmp_path / "s.png").stat().st_size > 0
+    assert write_gif(rec, tmp_path / "a.gif").stat().st_size > 0
