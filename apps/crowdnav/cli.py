@@ -279,8 +279,8 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
         description="Runs SICNav-p and MPC-CVMM on doorway test scene 0 and on the paper's Fig. 6 "
         "scene (doorway-blocked), prints their metrics and writes per run an animated GIF (and "
         "MP4 where imageio-ffmpeg is installed), a snapshot strip (PNG), the episode record "
-        "(JSON) and an HTML replay, and per scene the two strips stacked (PNG). About 20 s; "
-        "the first run about 50 s (gcc compiles the planner's ORCA kernels, cached).")
+        "(JSON) and an HTML replay, and per scene the two strips stacked (PNG). About 20-30 s; "
+        "the first run about a minute (gcc compiles the planner's ORCA kernels, cached).")
     _verbose(d)
     d.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     d.add_argument("--planner", default=None, choices=_planners(),
