@@ -73,3 +73,5 @@ nav:
       - crowdnav.sim: api/crowdnav-sim.md
       - crowdnav.planners: api/crowdnav-planners.md
       - crowdnav.policies: api/crowdnav-policies.md
+      - crowdnav.experiments: api/crowdnav-experiments.md
+      - crowdnav.tracking: api/crowdnav-tracking.md

@@ -127,14 +127,16 @@ class HumanTracker:
 
 
 class FilteredPolicy:
-    """A `Policy` that sees tracked humans: each step the observation's human positions go
-    through a `HumanTracker` (its velocities are ignored, as a robot's detector gives none) and
-    the policy gets the filter's positions and velocities."""
+    """A policy (a `Policy`, a planner or a function) that sees tracked humans: each step the
+    observation's human positions go through a `HumanTracker` (its velocities are ignored, as
+    a robot's detector gives none) and the policy gets the filter's positions and velocities."""
 
     def __init__(self, policy: Any, tracker: HumanTracker, name: str | None = None) -> None:
-        if not (callable(getattr(policy, "act", None)) and callable(getattr(policy, "reset",
-                                                                            None))):
-            raise TypeError(f"policy must have reset() and act(obs, privileged), got {policy!r}")
+        from crowdnav.policies.base import as_policy
+
+        policy = as_policy(policy)  # a Policy, a planner or a function obs -> action
+        if not isinstance(tracker, HumanTracker):
+            raise TypeError(f"tracker must be a HumanTracker, got {tracker!r}")
         self.policy, self.tracker = policy, tracker
         self.name = name or f"{getattr(policy, 'name', type(policy).__name__)}+tracker"
 
