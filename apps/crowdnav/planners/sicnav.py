@@ -134,6 +134,7 @@ class SICNavPlanner:
     def __init__(self, config: PlannerConfig | str | None = None,
                  limits: UnicycleLimits | None = None, configuration: str = "default",
                  **changes):
+        name = config if isinstance(config, str) else "sicnav"
         if isinstance(config, str):
             if config not in PRESETS:
                 raise ValueError(f"unknown planner {config!r}; known: {sorted(PRESETS)}")
@@ -150,6 +151,7 @@ class SICNavPlanner:
             config = config.with_(**changes)
         self.config = config
         self.limits = limits or UnicycleLimits()
+        self.name = name  # the preset's name, or "sicnav" for a PlannerConfig
         # this planner's real-time options (passed per call: the cached structure is shared
         # by planners whose options differ)
         self._realtime_options = bl.RealTimeOptions(
@@ -168,6 +170,23 @@ class SICNavPlanner:
         info = info or {}
         res = self.plan(obs, info.get("human_goals"), info.get("human_preferred_speeds"))
         return res.command
+
+    # --- the `crowdnav.policies.Policy` protocol ---------------------------------------------
+    def act(self, obs, privileged: dict | None = None) -> tuple[float, float]:
+        """The command (v, w) for `obs`; `privileged` is the env's info (SICNav-p reads the
+        human goals and preferred speeds from it)."""
+        v, w = self(obs, privileged)
+        return float(v), float(w)
+
+    def annotations(self) -> dict:
+        """The last call's plan, predictions and solver statistics, for the episode record."""
+        res = self.last
+        if res is None:
+            return {}
+        stats = {"branch": str(res.branch), "converged": bool(res.converged),
+                 "certified": None if res.certified is None else bool(res.certified),
+                 "iterations": int(res.iterations)}  # wall times: the record's decision_times
+        return {"plan": res.plan, "predictions": res.predictions, "policy_stats": stats}
 
     # --- scene -------------------------------------------------------------------------------
     def _privileged(self, n: int, goals, speeds):

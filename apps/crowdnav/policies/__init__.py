@@ -34,7 +34,7 @@ def _planner_factory(name: str) -> Callable[..., Policy]:
     def make(**changes: Any) -> Policy:
         from crowdnav.planners import make_planner  # CasADi: imported only when needed
 
-        return PlannerPolicy(make_planner(name, **changes), name)
+        return make_planner(name, **changes)  # a Policy itself (act, reset, annotations)
 
     make.__name__ = f"make_{name.replace('-', '_')}"
     return make

@@ -12,8 +12,8 @@ and reports clipping in ``info["action"]``, alike for all policies.
 
 Adapters, so existing controllers need no rewrite:
 
-- `PlannerPolicy` wraps a planner called as ``planner(obs, info)`` with ``reset()`` (SICNav-p,
-  SICNav-np, MPC-CVMM); its ``last`` is the planner's last `PlanResult`.
+- `PlannerPolicy` wraps a planner called as ``planner(obs, info)`` with ``reset()``; its
+  ``last`` is the planner's last result. (The SICNav planners follow the protocol themselves.)
 
 A policy may also have ``annotations() -> dict``: what it wants recorded with the step it just
 chose (any of ``plan`` (H, 2), ``predictions`` (N, H, 2), ``policy_stats`` a flat dict of
@@ -99,18 +99,9 @@ class PlannerPolicy:
         return getattr(self.planner, "last", None)
 
     def annotations(self) -> dict[str, Any]:
-        """The last plan, predictions and solver statistics, for the episode record."""
-        res = self.last
-        if res is None:
-            return {}
-        certified = getattr(res, "certified", None)
-        stats = {
-            "branch": str(res.branch),
-            "converged": bool(res.converged),
-            "certified": None if certified is None else bool(certified),
-            "iterations": int(res.iterations),
-        }  # no wall times here: they are the record's decision_times
-        return {"plan": res.plan, "predictions": res.predictions, "policy_stats": stats}
+        """The planner's own annotations when it has them (the SICNav planners do)."""
+        inner = getattr(self.planner, "annotations", None)
+        return dict(inner()) if callable(inner) else {}
 
 
 class FunctionPolicy:

@@ -39,10 +39,14 @@ def test_unknown_policy_name_is_named_in_the_error():
         make_policy("stand_still", speed=1.0)
 
 
-def test_planner_factory_builds_a_planner_policy():
+def test_planner_factory_builds_a_planner_that_is_a_policy():
+    from crowdnav.planners import SICNavPlanner
+
     policy = make_policy("mpc-cvmm", horizon=3)
-    assert isinstance(policy, PlannerPolicy) and isinstance(policy, Policy)
-    assert policy.planner.config.horizon == 3
+    assert isinstance(policy, SICNavPlanner) and isinstance(policy, Policy)
+    assert policy.config.horizon == 3 and policy.name == "mpc-cvmm"
+    assert as_policy(policy) is policy  # no adapter needed
+    assert policy.annotations() == {}  # nothing planned yet
 
 
 class _FakePlanner:
