@@ -55,6 +55,10 @@ def main(argv=None) -> int:
     ap.add_argument("--plots", default=None, help="folder for the plots (default: next to --out)")
     ap.add_argument("--commands", default=None, help="a file with the exact commands run")
     ap.add_argument("--intro", default=None, help="a Markdown file placed after the title")
+    ap.add_argument("--rows-csv", default=None,
+                    help="also write every stored row without its record, gzipped CSV "
+                         "(enough to recompute the tables and tests; the records stay in the "
+                         "store)")
     args = ap.parse_args(argv)
     from crowdnav.experiments.plots import box_plots, decision_time_plot
     from crowdnav.experiments.statistics import appendix, render_markdown
@@ -98,6 +102,19 @@ def main(argv=None) -> int:
               render_markdown(appendix(rows, limit)), "## Plots", ""]
     parts += [f"![{p.stem}]({p.relative_to(out.parent).as_posix()})" for p in pngs]
     parts += ["", "Configuration:", "", "```json", json.dumps(config, indent=1), "```", ""]
+    if args.rows_csv:
+        import csv
+        import gzip
+
+        from crowdnav.experiments.store import COLUMNS
+
+        cols = [c for c in COLUMNS if c not in ("record", "error")]
+        with gzip.open(args.rows_csv, "wt", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(rows)
+        parts += [f"Every stored row without its record: `{Path(args.rows_csv).name}` "
+                  "(gzipped CSV).", ""]
     out.write_text("\n".join(parts))
     print(json.dumps({"file": str(out), "episodes": len(rows), "plots": files}))
     return 0
