@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -25,16 +26,16 @@ def side_by_side(summaries: list[dict]) -> str:
     lines = []
     blocks: dict[tuple, list[dict]] = {}
     for s in summaries:
-        blocks.setdefault((s["family"], s["sim"]), []).append(s)
-    for (family, sim), rows in blocks.items():
-        lines += [f"### {family}, {SIM_LABELS.get(sim, sim)}", "",
+        blocks.setdefault((s["family"], s["split"], s["sim"]), []).append(s)
+    for (family, split, sim), rows in blocks.items():
+        lines += [f"### {family} {split}, {SIM_LABELS.get(sim, sim)}", "",
                   "| N | Approach | Episodes | Success (ours / paper) | Nav time s (ours / paper)"
                   " | Collision freq. (ours / paper) | Frozen freq. (ours / paper) | Collision,"
                   " frozen: episode means | Decision ms median / p95 | Errors |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
         for s in rows:
-            paper = PAPER_TABLES.get((sim, s["humans"], s["policy"])) if family == "doorway" \
-                else None
+            paper = (PAPER_TABLES.get((sim, s["humans"], s["policy"]))
+                     if (family, split) == ("doorway", "test") else None)
             p = paper or (None,) * 4
             lines.append(
                 f"| {s['humans']} | {POLICY_LABELS.get(s['policy'], s['policy'])} | "
@@ -100,7 +101,7 @@ def main(argv=None) -> int:
     parts += ["## Tables I and II (ours / the paper's)", "", side_by_side(summaries),
               "## Statistics (the paper's appendix, Tables III-VIII)", "",
               render_markdown(appendix(rows, limit)), "## Plots", ""]
-    parts += [f"![{p.stem}]({p.relative_to(out.parent).as_posix()})" for p in pngs]
+    parts += [f"![{p.stem}]({Path(os.path.relpath(p, out.parent)).as_posix()})" for p in pngs]
     parts += ["", "Configuration:", "", "```json", json.dumps(config, indent=1), "```", ""]
     if args.rows_csv:
         import csv

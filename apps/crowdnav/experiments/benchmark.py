@@ -57,8 +57,10 @@ class EpisodeJob:
     split: str
     scenario: int
     seed: int
-    policy_options: tuple[tuple[str, Any], ...] = ()
-    sim_config: tuple[tuple[str, Any], ...] = ()
+    policy_options: str = "{}"
+    """The policy factory's options, canonical JSON."""
+    sim_config: str = "{}"
+    """`SimConfig` changes, canonical JSON."""
 
     @property
     def id(self) -> str:
@@ -148,16 +150,33 @@ class BenchmarkSpec:
 
     def jobs(self) -> list[EpisodeJob]:
         """Every episode, in a fixed order (N, simulator, policy, scenario)."""
-        sim_config = tuple(sorted(self.sim_config.items()))
+        sim_config = _canonical(self.sim_config)
         out = []
         for n in self.humans:
             for sim in self.sims:
                 for policy in self.policies:
-                    opts = tuple(sorted(dict(self.policy_options.get(policy, {})).items()))
+                    opts = _canonical(self.policy_options.get(policy, {}))
                     for s in range(self.first_scenario, self.first_scenario + self.episodes):
                         out.append(EpisodeJob(policy, sim, n, self.family, self.split, s,
                                               episode_seed(self.seed, s), opts, sim_config))
         return out
+
+
+def _canonical(value: Mapping[str, Any]) -> str:
+    return json.dumps(dict(value), sort_keys=True, separators=(",", ":"))
+
+
+def check_policies(spec: BenchmarkSpec) -> None:
+    """Build every policy of `spec` once with its options, so that a bad option is a
+    ConfigError before the first episode, not an error row in every episode."""
+    from crowdnav.policies import make_policy
+
+    for name in spec.policies:
+        try:
+            make_policy(name, **dict(spec.policy_options.get(name, {})))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"policy {name!r} with options "
+                              f"{dict(spec.policy_options.get(name, {}))!r}: {exc}") from None
 
 
 def episode_seed(seed: int, scenario: int) -> int:
@@ -176,7 +195,7 @@ def _env(job: EpisodeJob):
         from crowdnav.sim import CrowdNavEnv
 
         _ENVS[key] = CrowdNavEnv(job.family, humans=job.humans, human_model=job.sim,
-                                 split=job.split, config=dict(job.sim_config) or None)
+                                 split=job.split, config=json.loads(job.sim_config) or None)
     return _ENVS[key]
 
 
@@ -185,7 +204,7 @@ def _policy(job: EpisodeJob):
     if key not in _POLICIES:
         from crowdnav.policies import make_policy
 
-        _POLICIES[key] = make_policy(job.policy, **dict(job.policy_options))
+        _POLICIES[key] = make_policy(job.policy, **json.loads(job.policy_options))
     return _POLICIES[key]
 
 
@@ -196,32 +215,41 @@ def run_job(job: EpisodeJob) -> dict[str, Any]:
 
     from .episode import rollout
 
-    row: dict[str, Any] = {
-        "episode_id": job.id, "policy": job.policy, "sim": job.sim, "humans": job.humans,
-        "family": job.family, "split": job.split, "scenario": job.scenario, "seed": job.seed,
-        "version": package_version(),
-    }  # fmt: skip
+    row = _job_row(job)
     t0 = time.perf_counter()
     try:
         record = rollout(_env(job), _policy(job), job.scenario, seed=job.seed,
                          episode_id=job.id)
         metrics = episode_metrics(record, time_limit=float(record.meta["time_limit"]))
+        times = [t for t in record.decision_times or () if t is not None]
+        ms = np.array(times) * 1e3 if times else np.array([np.nan])
+        row.update(metrics.as_dict())
+        row.update(
+            status="ok", error=None, record=pack_record(record),
+            decision_ms_p50=_finite(np.percentile(ms, 50)),
+            decision_ms_p95=_finite(np.percentile(ms, 95)),
+            decision_ms_max=_finite(np.max(ms)),
+        )  # fmt: skip
     except Exception:  # the policy's (or the simulator's) failure is a result, not a crash
         _POLICIES.pop((job.policy, job.policy_options), None)  # may be left half-updated
-        row.update(status="error", error=traceback.format_exc(limit=20),
-                   wall_s=time.perf_counter() - t0, finished_at=_now())
-        return row
-    times = [t for t in record.decision_times or () if t is not None]
-    ms = np.array(times) * 1e3 if times else np.array([np.nan])
-    row.update(metrics.as_dict())
-    row.update(
-        status="ok", error=None, record=pack_record(record),
-        decision_ms_p50=_finite(np.percentile(ms, 50)),
-        decision_ms_p95=_finite(np.percentile(ms, 95)),
-        decision_ms_max=_finite(np.max(ms)),
-        wall_s=time.perf_counter() - t0, finished_at=_now(),
-    )  # fmt: skip
+        row = _error_row(row, traceback.format_exc(limit=20))
+    row.update(wall_s=time.perf_counter() - t0, finished_at=_now())
     return row
+
+
+def _error_row(row: dict[str, Any], error: str) -> dict[str, Any]:
+    """`row`'s identity with status "error", the error text and no metrics or record."""
+    from .store import METRIC_COLUMNS
+
+    out = {k: v for k, v in row.items() if k not in METRIC_COLUMNS and k != "record"}
+    out.update(status="error", error=error)
+    return out
+
+
+def _job_row(job: EpisodeJob) -> dict[str, Any]:
+    return {"episode_id": job.id, "policy": job.policy, "sim": job.sim, "humans": job.humans,
+            "family": job.family, "split": job.split, "scenario": job.scenario,
+            "seed": job.seed, "version": package_version()}
 
 
 def _finite(x: float) -> float | None:
@@ -233,9 +261,9 @@ def _now() -> str:
 
 
 def _worker_init() -> None:
-    import os
+    import signal
 
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides when a run stops
     logging.getLogger("crowdnav").setLevel(logging.ERROR)  # per-episode warnings: in the rows
 
 
@@ -258,9 +286,13 @@ class RunSummary:
 
 def run_benchmark(spec: BenchmarkSpec, store: str | ResultStore, *, workers: int = 2,
                   executor: str = "process", scheduler: str | None = None,
-                  append: bool = False,
+                  append: bool = False, retry_errors: bool = False,
                   progress: Callable[[int, int, int], None] | None = None) -> RunSummary:
     """Run the episodes of `spec` not yet in `store` and write each row as it finishes.
+
+    Ctrl-C (SIGINT) stops the run cleanly: workers ignore it, the driver stops taking rows,
+    the serial executor finishes the episode it is in (an interrupted solve would change the
+    episode), the pool's workers are terminated; `RunSummary.interrupted` is then True.
 
     Args:
         spec: the grid and configuration.
@@ -270,6 +302,8 @@ def run_benchmark(spec: BenchmarkSpec, store: str | ResultStore, *, workers: int
         executor: one of `EXECUTORS`.
         scheduler: a Dask scheduler address (executor "dask"; None: a local cluster).
         append: allow a store holding another configuration's rows.
+        retry_errors: run again the episodes stored with status "error" (their rows are
+            replaced); by default every stored episode is skipped.
         progress: called as ``progress(done, total, errors)`` after each episode.
     """
     from crowdnav.sim.validation import require_choice
@@ -278,28 +312,34 @@ def run_benchmark(spec: BenchmarkSpec, store: str | ResultStore, *, workers: int
     require_int("workers", workers, 1, ConfigError)
     if scheduler is not None and executor != "dask":
         raise ConfigError(f"scheduler {scheduler!r} needs executor 'dask', got {executor!r}")
+    check_policies(spec)
     own = not isinstance(store, ResultStore)
     db = ResultStore(store, spec.configuration(), append=append) if own else store
+    if not own and db.config_hash != config_hash(spec.configuration()):
+        raise ConfigError(f"the open store is bound to configuration {db.config_hash!r}, "
+                          f"this run's is {config_hash(spec.configuration())!r}")
     t0 = time.perf_counter()
     try:
         jobs = spec.jobs()
-        done = db.done_ids()
+        done = db.done_ids(status="ok" if retry_errors else None)
         todo = [j for j in jobs if j.id not in done]
         summary = RunSummary(len(jobs), len(jobs) - len(todo), 0, 0, 0.0, db.config_hash or "")
         if progress:
             progress(summary.skipped, summary.total, 0)
-        rows = _execute(todo, executor, workers, scheduler)
-        try:
-            for row in rows:
-                db.write(row)
-                summary.ran += 1
-                summary.errors += row["status"] == "error"
-                if progress:
-                    progress(summary.skipped + summary.ran, summary.total, summary.errors)
-        except KeyboardInterrupt:
-            summary.interrupted = True
-        finally:
-            rows.close()  # stops the workers at once when interrupted
+        with _Interrupt() as stop:
+            rows = _execute(todo, executor, workers, scheduler, stop)
+            try:
+                for row in rows:
+                    db.write(row, replace=retry_errors)
+                    summary.ran += 1
+                    summary.errors += row["status"] == "error"
+                    if progress:
+                        progress(summary.skipped + summary.ran, summary.total, summary.errors)
+                    if stop.requested:
+                        break
+            finally:
+                rows.close()  # stops the workers at once when interrupted
+            summary.interrupted = stop.requested
         summary.wall_s = time.perf_counter() - t0
         return summary
     finally:
@@ -307,49 +347,114 @@ def run_benchmark(spec: BenchmarkSpec, store: str | ResultStore, *, workers: int
             db.close()
 
 
-def _execute(jobs: list[EpisodeJob], executor: str, workers: int,
-             scheduler: str | None) -> Generator[dict, None, None]:
-    """Rows of `jobs` in the order they finish."""
+class _Interrupt:
+    """SIGINT sets a flag instead of raising (in the main thread; a no-op elsewhere), so that
+    no solve is cut in the middle of an episode that would then be stored."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old: Any = None
+
+    def __enter__(self) -> _Interrupt:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        self.requested = True
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+def _execute(jobs: list[EpisodeJob], executor: str, workers: int, scheduler: str | None,
+             stop: _Interrupt) -> Generator[dict, None, None]:
+    """Rows of `jobs` in the order they finish, until `stop` is requested."""
     if not jobs:
         return
     if executor == "serial":
+        import signal
+
         for job in jobs:
-            yield run_job(job)
+            # SIGINT is held back during the episode (a solver would catch it and fail the
+            # solve, changing the episode) and handled, by `stop`, right after it
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                row = run_job(job)
+            finally:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            yield row
+            if stop.requested:
+                return
     elif executor == "process":
-        yield from _process_pool(jobs, workers)
+        yield from _process_pool(jobs, workers, stop)
     else:
-        yield from _dask(jobs, scheduler, workers)
+        yield from _dask(jobs, scheduler, workers, stop)
 
 
-def _process_pool(jobs: list[EpisodeJob], workers: int) -> Iterable[dict]:
+def _process_pool(jobs: list[EpisodeJob], workers: int, stop: _Interrupt) -> Iterable[dict]:
     import multiprocessing as mp
+    import os
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
-    # spawn: workers start clean (no inherited solver state or threads), as on a cluster
-    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
-                               initializer=_worker_init)
+    # inherited by the workers before they import numpy: one BLAS thread per episode
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+    def new_pool():  # spawn: workers start clean (no inherited solver state), as on a cluster
+        return ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
+                                   initializer=_worker_init)
+
+    pool = new_pool()
     pending = iter(jobs)
-    running: set = set()
+    running: dict = {}  # future -> job
+
+    def fill() -> None:  # a short queue per worker: a kill loses few episodes
+        while len(running) < 2 * workers:
+            job = next(pending, None)
+            if job is None:
+                return
+            running[pool.submit(run_job, job)] = job
+
+    def died(job: EpisodeJob, exc: BaseException) -> dict:
+        row = _error_row(_job_row(job), f"worker process died: {exc!r}")
+        row.update(wall_s=None, finished_at=_now())
+        return row
+
     try:
-        # keep a short queue per worker: a kill loses few episodes, memory stays flat
-        for job in pending:
-            running.add(pool.submit(run_job, job))
-            if len(running) >= 2 * workers:
-                break
-        while running:
-            finished, running = wait(running, return_when=FIRST_COMPLETED)
+        fill()
+        while running and not stop.requested:
+            finished, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
             for fut in finished:
-                yield fut.result()
-                nxt = next(pending, None)
-                if nxt is not None:
-                    running.add(pool.submit(run_job, nxt))
-    except BaseException:  # interrupted: drop the queued episodes, do not wait for them
+                job = running.pop(fut)
+                try:
+                    yield fut.result()
+                except BrokenProcessPool as exc:  # a worker died (e.g. a native crash): the
+                    yield died(job, exc)  # episodes in flight are error rows, a new pool
+                    for other in list(running.values()):  # goes on with the rest
+                        yield died(other, exc)
+                    running.clear()
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    pool = new_pool()
+                    break
+                if stop.requested:
+                    return
+            fill()
+    finally:  # interrupted or done: drop the queue and stop the workers at once
         pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+        for child in mp.active_children():
+            child.terminate()
 
 
-def _dask(jobs: list[EpisodeJob], scheduler: str | None, workers: int) -> Iterable[dict]:
+def _dask(jobs: list[EpisodeJob], scheduler: str | None, workers: int,
+          stop: _Interrupt) -> Iterable[dict]:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -367,6 +472,9 @@ def _dask(jobs: list[EpisodeJob], scheduler: str | None, workers: int) -> Iterab
         futures = [client.submit(run_job, job, pure=False) for job in jobs]
         for fut in as_completed(futures):
             yield fut.result()
+            if stop.requested:
+                client.cancel(futures)
+                return
     finally:
         client.close()
         if cluster is not None:

@@ -52,7 +52,8 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     )  # fmt: skip
     progress = None if args.quiet else ProgressLine()
     summary = run_benchmark(spec, args.store, workers=args.workers, executor=args.executor,
-                            scheduler=args.scheduler, append=args.append, progress=progress)
+                            scheduler=args.scheduler, append=args.append,
+                            retry_errors=args.retry_errors, progress=progress)
     ids = {j.id for j in spec.jobs()}
     with ResultStore(args.store) as db:
         rows = [r for r in db.rows(config_hash=summary.config_hash) if r["episode_id"] in ids]
@@ -171,6 +172,9 @@ def add_experiment_commands(sub: argparse._SubParsersAction) -> None:
                    help="the SQLite result store (default: results.sqlite)")
     b.add_argument("--append", action="store_true",
                    help="allow a store holding results of another configuration")
+    b.add_argument("--retry-errors", action="store_true",
+                   help="run again the episodes stored as errors (default: skip every stored "
+                        "episode)")
     b.add_argument("--workers", type=_int_at_least(1), default=2,
                    help="parallel episodes (default: 2)")
     b.add_argument("--executor", default="process", choices=list(EXECUTORS),

@@ -9,17 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from .statistics import METRIC_LABELS, METRICS, samples
-from .tables import POLICY_LABELS, SIM_LABELS, policy_order
+from .statistics import METRIC_LABELS, METRICS, samples, setting_label
+from .tables import POLICY_LABELS, policy_order
 
 
-def _pyplot():
-    import matplotlib
+def _figure(**kw):
+    """A figure without pyplot (no backend switch, no global state)."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(**kw)
 
 
 def _save(fig, out: Path, stem: str) -> list[str]:
@@ -33,39 +31,36 @@ def _save(fig, out: Path, stem: str) -> list[str]:
 
 def box_plots(rows: Iterable[Mapping[str, Any]], out_dir: str | Path,
               time_limit: float) -> list[str]:
-    """One figure per simulator: a row of panels per N, one panel per metric, a box per
-    policy (the per-episode values of `crowdnav.experiments.statistics`)."""
-    plt = _pyplot()
+    """One figure per setting (family, split, simulator): a row of panels per N, one panel per
+    metric, a box per policy (the per-episode values of `crowdnav.experiments.statistics`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     data = samples(rows, time_limit)
     files = []
-    for sim in sorted({k[0] for k in data}):
-        ns = sorted({k[1] for k in data if k[0] == sim})
-        fig, axes = plt.subplots(len(ns), len(METRICS), figsize=(4.2 * len(METRICS),
-                                 3.2 * len(ns)), squeeze=False)
+    for setting in sorted({k[0] for k in data}):
+        ns = sorted({k[1] for k in data if k[0] == setting})
+        fig = _figure(figsize=(4.2 * len(METRICS), 3.2 * len(ns)))
+        axes = fig.subplots(len(ns), len(METRICS), squeeze=False)
         for i, n in enumerate(ns):
-            policies = sorted({k[2] for k in data if k[:2] == (sim, n)}, key=policy_order)
+            policies = sorted({k[2] for k in data if k[:2] == (setting, n)}, key=policy_order)
             for j, m in enumerate(METRICS):
                 ax = axes[i, j]
-                ax.boxplot([data[(sim, n, p)][m] for p in policies], showfliers=True,
+                ax.boxplot([data[(setting, n, p)][m] for p in policies], showfliers=True,
                            flierprops={"markersize": 2})
                 ax.set_xticks(range(1, len(policies) + 1),
                               [POLICY_LABELS.get(p, p) for p in policies], rotation=35,
                               ha="right", fontsize=8)
                 ax.set_title(f"{METRIC_LABELS[m]}, N = {n}", fontsize=10)
                 ax.grid(axis="y", alpha=0.3)
-        fig.suptitle(f"Per-episode metrics, {SIM_LABELS.get(sim, sim)}")
+        fig.suptitle(f"Per-episode metrics, {setting_label(setting)}")
         fig.tight_layout()
-        files += _save(fig, out, f"boxplots_{sim}")
-        plt.close(fig)
+        files += _save(fig, out, "boxplots_" + "_".join(setting))
     return files
 
 
 def decision_time_plot(rows: Iterable[Mapping[str, Any]], out_dir: str | Path) -> list[str]:
     """Median (line) and 95th percentile (dashed) over episodes of each episode's decision
     time percentile, against N, one line per policy; log scale."""
-    plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     by: dict[str, dict[int, list[tuple[float, float]]]] = {}
@@ -73,7 +68,8 @@ def decision_time_plot(rows: Iterable[Mapping[str, Any]], out_dir: str | Path) -
         if r["status"] == "ok" and r["decision_ms_p50"] is not None:
             by.setdefault(r["policy"], {}).setdefault(r["humans"], []).append(
                 (r["decision_ms_p50"], r["decision_ms_p95"]))
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = _figure(figsize=(6, 4))
+    ax = fig.subplots()
     for k, policy in enumerate(sorted(by, key=policy_order)):
         ns = sorted(by[policy])
         med = [np.median([a for a, _ in by[policy][n]]) for n in ns]
@@ -88,6 +84,4 @@ def decision_time_plot(rows: Iterable[Mapping[str, Any]], out_dir: str | Path) -
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    files = _save(fig, out, "decision_time")
-    plt.close(fig)
-    return files
+    return _save(fig, out, "decision_time")

@@ -34,13 +34,27 @@ def episode_samples(row: Mapping[str, Any], time_limit: float) -> dict[str, floa
             "frozen_freq": step_fraction(row, "frozen_steps")}
 
 
+Setting = tuple[str, str, str]
+"""(family, split, sim): samples of different settings are never pooled."""
+
+
+def setting_of(row: Mapping[str, Any]) -> Setting:
+    return (row["family"], row["split"], row["sim"])
+
+
+def setting_label(setting: Setting) -> str:
+    family, split, sim = setting
+    return f"{family} {split}, {SIM_LABELS.get(sim, sim)}"
+
+
 def samples(rows: Iterable[Mapping[str, Any]], time_limit: float) -> dict[tuple, dict]:
-    """(sim, humans, policy) -> metric -> array over the episodes, ordered by scenario."""
+    """(setting, humans, policy) -> metric -> array over the episodes, ordered by scenario
+    (`setting_of`: family, split and simulator)."""
     out: dict[tuple, dict[str, list]] = {}
     for row in sorted((r for r in rows if r["status"] == "ok"),
-                      key=lambda r: (r["sim"], r["humans"], r["policy"], r["scenario"])):
+                      key=lambda r: (setting_of(r), r["humans"], r["policy"], r["scenario"])):
         values = episode_samples(row, time_limit)
-        group = out.setdefault((row["sim"], row["humans"], row["policy"]),
+        group = out.setdefault((setting_of(row), row["humans"], row["policy"]),
                                {m: [] for m in METRICS})
         for m in METRICS:
             group[m].append(values[m])
@@ -70,13 +84,13 @@ def appendix(rows: Iterable[Mapping[str, Any]], time_limit: float) -> dict[str, 
     """All tests as flat records: ``{"shapiro": [...], "mann_whitney": [...]}``."""
     data = samples(rows, time_limit)
     shapiro = []
-    for (sim, n, policy), metrics in sorted(data.items(),
-                                            key=lambda kv: (kv[0][0], kv[0][1],
-                                                            policy_order(kv[0][2]))):
+    for (setting, n, policy), metrics in sorted(
+            data.items(), key=lambda kv: (kv[0][0], kv[0][1], policy_order(kv[0][2]))):
         for m in METRICS:
             w, p = shapiro_wilk(metrics[m])
-            shapiro.append({"sim": sim, "humans": n, "policy": policy, "metric": m,
-                            "episodes": int(metrics[m].size), "statistic": w, "p_value": p})
+            shapiro.append({**_setting_fields(setting), "humans": n, "policy": policy,
+                            "metric": m, "episodes": int(metrics[m].size), "statistic": w,
+                            "p_value": p})
     pairs = []
     policies = sorted({k[2] for k in data}, key=policy_order)
     if "sicnav-p" in policies and "sicnav-np" in policies:
@@ -84,15 +98,19 @@ def appendix(rows: Iterable[Mapping[str, Any]], time_limit: float) -> dict[str, 
     pairs += [(ours, other) for ours in OURS if ours in policies
               for other in policies if other not in OURS]
     mw = []
-    for sim, n in sorted({(k[0], k[1]) for k in data}):
+    for setting, n in sorted({(k[0], k[1]) for k in data}):
         for a, b in pairs:
-            if (sim, n, a) not in data or (sim, n, b) not in data:
+            if (setting, n, a) not in data or (setting, n, b) not in data:
                 continue
             for m in METRICS:
-                u, p = mann_whitney(data[(sim, n, a)][m], data[(sim, n, b)][m])
-                mw.append({"sim": sim, "humans": n, "policy": a, "versus": b, "metric": m,
-                           "statistic": u, "p_value": p})
+                u, p = mann_whitney(data[(setting, n, a)][m], data[(setting, n, b)][m])
+                mw.append({**_setting_fields(setting), "humans": n, "policy": a, "versus": b,
+                           "metric": m, "statistic": u, "p_value": p})
     return {"shapiro": shapiro, "mann_whitney": mw}
+
+
+def _setting_fields(setting: Setting) -> dict[str, str]:
+    return dict(zip(("family", "split", "sim"), setting, strict=True))
 
 
 def _p(p: float) -> str:
@@ -106,10 +124,9 @@ def render_markdown(tests: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
     one p-value column per metric, N blocks), then one Mann-Whitney table per pair group
     (metric rows, statistic and p-value per N)."""
     parts = []
-    sims = sorted({r["sim"] for r in tests["shapiro"]})
-    for sim in sims:
-        label = SIM_LABELS.get(sim, sim)
-        rows = [r for r in tests["shapiro"] if r["sim"] == sim]
+    for setting in sorted({setting_of(r) for r in tests["shapiro"]}):
+        label = setting_label(setting)
+        rows = [r for r in tests["shapiro"] if setting_of(r) == setting]
         lines = [f"### Shapiro-Wilk normality test, {label} (p-values)", "",
                  "| N | Approach | " + " | ".join(METRIC_LABELS[m] for m in METRICS) + " |",
                  "|---|---|" + "---|" * len(METRICS)]
@@ -123,7 +140,7 @@ def render_markdown(tests: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
             lines.append(f"| {n} | {POLICY_LABELS.get(policy, policy)} | "
                          + " | ".join(_p(ps[m]) for m in METRICS) + " |")
         parts.append("\n".join(lines))
-        mw = [r for r in tests["mann_whitney"] if r["sim"] == sim]
+        mw = [r for r in tests["mann_whitney"] if setting_of(r) == setting]
         ns = sorted({r["humans"] for r in mw})
         for ours in OURS:
             versus = [v for v in dict.fromkeys(r["versus"] for r in mw if r["policy"] == ours)]

@@ -84,9 +84,14 @@ class ResultStore:
         if config is None and not self.path.is_file():
             raise StoreError(f"store {str(self.path)!r} does not exist")
         try:
-            self._db = sqlite3.connect(self.path, timeout=30.0)
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._create()
+            if config is None:  # reading: never write to the file (it may be anything)
+                self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True,
+                                           timeout=30.0)
+                self._check()
+            else:
+                self._db = sqlite3.connect(self.path, timeout=30.0)
+                self._db.execute("PRAGMA journal_mode=WAL")
+                self._create()
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"store {str(self.path)!r} is not a readable result store "
                              f"({exc})") from None
@@ -106,6 +111,15 @@ class ResultStore:
                              "PRIMARY KEY (config_hash, episode_id))")
             self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)",
                              (str(SCHEMA_VERSION),))
+        self._check()
+
+    def _check(self) -> None:
+        """The file is a result store of this code's schema (StoreError otherwise)."""
+        tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE "
+                                                 "type = 'table'")}
+        if not {"meta", "configs", "episodes"} <= tables:
+            raise StoreError(f"{str(self.path)!r} is an SQLite file but not a result store "
+                             f"(tables {sorted(tables)})")
         (schema,) = self._db.execute("SELECT value FROM meta WHERE key = 'schema'").fetchone()
         if schema != str(SCHEMA_VERSION):
             raise StoreError(f"store {str(self.path)!r} has schema {schema}, this code reads "
@@ -131,14 +145,18 @@ class ResultStore:
         self.config_hash = digest
 
     # --- writing ------------------------------------------------------------------------------
-    def done_ids(self) -> set[str]:
-        """Episode ids of this configuration already stored (finished or failed)."""
-        rows = self._db.execute("SELECT episode_id FROM episodes WHERE config_hash = ?",
-                                (self._require_hash(),))
-        return {r[0] for r in rows}
+    def done_ids(self, status: str | None = None) -> set[str]:
+        """Episode ids of this configuration already stored (with `status`, or any)."""
+        sql = "SELECT episode_id FROM episodes WHERE config_hash = ?"
+        args: list = [self._require_hash()]
+        if status is not None:
+            sql += " AND status = ?"
+            args.append(status)
+        return {r[0] for r in self._db.execute(sql, args)}
 
-    def write(self, row: Mapping[str, Any]) -> None:
-        """Insert one episode row (its own transaction); the columns are `COLUMNS`."""
+    def write(self, row: Mapping[str, Any], *, replace: bool = False) -> None:
+        """Insert one episode row (its own transaction); the columns are `COLUMNS`.
+        `replace`: overwrite a stored row of the same episode (retrying a failed one)."""
         unknown = set(row) - set(COLUMNS)
         if unknown:
             raise StoreError(f"unknown columns {sorted(unknown)}")
@@ -146,8 +164,8 @@ class ResultStore:
         values["config_hash"] = self._require_hash()
         marks = ", ".join("?" for _ in COLUMNS)
         with self._db:
-            self._db.execute(f"INSERT INTO episodes VALUES ({marks})",
-                             [values[c] for c in COLUMNS])
+            self._db.execute(f"INSERT {'OR REPLACE ' if replace else ''}INTO episodes VALUES "
+                             f"({marks})", [values[c] for c in COLUMNS])
 
     def _require_hash(self) -> str:
         if self.config_hash is None:
@@ -175,11 +193,21 @@ class ResultStore:
         sql = (f"SELECT {', '.join(cols)} FROM episodes"
                + (f" WHERE {' AND '.join(where)}" if where else "")
                + " ORDER BY config_hash, policy, sim, humans, family, split, scenario")
-        for values in self._db.execute(sql, args):
-            row = dict(zip(cols, values, strict=True))
-            if with_records and row["record"] is not None:
-                row["record"] = unpack_record(row["record"])
-            yield row
+        try:
+            for values in self._db.execute(sql, args):
+                row = dict(zip(cols, values, strict=True))
+                if with_records and row["record"] is not None:
+                    row["record"] = self._unpack(row["record"], row["episode_id"])
+                yield row
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"store {str(self.path)!r} cannot be read ({exc})") from None
+
+    def _unpack(self, blob: bytes, episode: str) -> EpisodeRecord:
+        try:
+            return unpack_record(blob)
+        except (zlib.error, UnicodeDecodeError, ValueError) as exc:
+            raise StoreError(f"store {str(self.path)!r}: the record of {episode!r} is "
+                             f"corrupt ({exc})") from None
 
     def record(self, episode: str, config_hash: str | None = None) -> EpisodeRecord:
         """The stored record of episode id `episode` (StoreError naming it if absent)."""
@@ -194,7 +222,7 @@ class ResultStore:
                              f"({', '.join(h for h, _ in found)}); name one")
         if found[0][1] is None:
             raise StoreError(f"episode {episode!r} failed; it has no record")
-        return unpack_record(found[0][1])
+        return self._unpack(found[0][1], episode)
 
     def close(self) -> None:
         self._db.close()

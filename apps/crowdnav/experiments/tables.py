@@ -33,13 +33,13 @@ POLICY_LABELS = {
 """Display names, in the paper's row order; other policies follow by name."""
 SIM_LABELS = {"orca": "ORCA humans", "sfm": "SFM humans"}
 FORMATS = ("markdown", "csv", "latex", "json")
-JSON_KEYS = ("policy", "sim", "humans", "family", "episodes", "success_rate", "nav_time",
-             "collision_freq", "frozen_freq")
+JSON_KEYS = ("policy", "sim", "humans", "family", "split", "episodes", "success_rate",
+             "nav_time", "collision_freq", "frozen_freq")
 """The keys of ``crowdnav tables --format json``."""
 COLUMNS = JSON_KEYS + ("collision_freq_mean", "frozen_freq_mean", "errors", "time_too_close",
                        "path_deviation", "decision_ms_p50", "decision_ms_p95")
 HEADERS = {
-    "policy": "Approach", "sim": "Humans", "humans": "N", "family": "Family",
+    "policy": "Approach", "sim": "Humans", "humans": "N", "family": "Family", "split": "Split",
     "episodes": "Episodes", "success_rate": "Success Rate", "nav_time": "Avg Nav Time (s)",
     "collision_freq": "Collision Freq.", "frozen_freq": "Frozen Freq.",
     "collision_freq_mean": "Collision Freq. (episode mean)",
@@ -62,20 +62,21 @@ def row_metrics(row: Mapping[str, Any]) -> EpisodeMetrics:
 
 
 def summary_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One summary per (policy, sim, humans, family), ordered by family, sim, N, policy."""
+    """One summary per (policy, sim, humans, family, split), ordered by family, split, sim, N,
+    policy (settings are never pooled)."""
     groups: dict[tuple, list[Mapping[str, Any]]] = {}
     for row in rows:
-        key = (row["family"], row["sim"], row["humans"], row["policy"])
+        key = (row["family"], row["split"], row["sim"], row["humans"], row["policy"])
         groups.setdefault(key, []).append(row)
     out = []
-    for (family, sim, humans, policy) in sorted(
-            groups, key=lambda k: (k[0], k[1], k[2], policy_order(k[3]))):
-        group = groups[(family, sim, humans, policy)]
+    for (family, split, sim, humans, policy) in sorted(
+            groups, key=lambda k: (k[0], k[1], k[2], k[3], policy_order(k[4]))):
+        group = groups[(family, split, sim, humans, policy)]
         ok = [r for r in group if r["status"] == "ok"]
         pooled = summarize([row_metrics(r) for r in ok]) if ok else None
         get = lambda attr: getattr(pooled, attr) if pooled else None  # noqa: B023
         out.append({
-            "policy": policy, "sim": sim, "humans": humans, "family": family,
+            "policy": policy, "sim": sim, "humans": humans, "family": family, "split": split,
             "episodes": len(ok),
             "success_rate": get("success_rate"),
             "nav_time": get("mean_navigation_time"),
@@ -137,9 +138,9 @@ def render(summaries: Sequence[Mapping[str, Any]], fmt: str = "markdown") -> str
             writer.writerow({k: s[k] for k in COLUMNS})
         return buf.getvalue()
     parts = []
-    for (family, sim), block in _blocks(summaries):
-        title = f"{family}, {SIM_LABELS.get(sim, sim)}"
-        cols = [c for c in COLUMNS if c not in ("sim", "family")]
+    for (family, split, sim), block in _blocks(summaries):
+        title = f"{family} {split}, {SIM_LABELS.get(sim, sim)}"
+        cols = [c for c in COLUMNS if c not in ("sim", "family", "split")]
         if fmt == "markdown":
             lines = [f"### {title}", "", "| " + " | ".join(HEADERS[c] for c in cols) + " |",
                      "|" + "|".join("---" for _ in cols) + "|"]
@@ -162,9 +163,10 @@ def _latex(text: str) -> str:
 def _blocks(summaries: Sequence[Mapping[str, Any]]):
     keys: list[tuple] = []
     for s in summaries:
-        if (s["family"], s["sim"]) not in keys:
-            keys.append((s["family"], s["sim"]))
-    return [(k, [s for s in summaries if (s["family"], s["sim"]) == k]) for k in keys]
+        if (s["family"], s["split"], s["sim"]) not in keys:
+            keys.append((s["family"], s["split"], s["sim"]))
+    return [(k, [s for s in summaries if (s["family"], s["split"], s["sim"]) == k])
+            for k in keys]
 
 
 def write_tables(summaries: Sequence[Mapping[str, Any]], out_dir: str | Path) -> dict[str, str]:

@@ -153,3 +153,76 @@ def test_dask_local_cluster_gives_the_rows_of_the_process_pool(tmp_path):
     assert _rows(a) == _rows(b)
     with pytest.raises(ConfigError, match="scheduler .* needs executor 'dask'"):
         run_benchmark(spec, a, executor="process", scheduler="tcp://127.0.0.1:8786")
+
+
+def test_ctrl_c_stops_a_serial_run_without_storing_a_cut_episode(tmp_path):
+    """SIGINT during a SICNav solve: the episode finishes uncut (the signal waits for it),
+    the run stops with exit code 130, and every stored row is one of a clean run's."""
+    store, clean = tmp_path / "int.sqlite", tmp_path / "clean.sqlite"
+    cmd = [sys.executable, "-m", "crowdnav.cli", "benchmark", "--policies", "sicnav-p",
+           "--episodes", "4", "--executor", "serial", "--quiet",
+           "--policy-options", '{"sicnav-p": {"solve_mode": "mpcc"}}']
+    proc = subprocess.Popen([*cmd, "--store", str(store)], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and not store.exists():
+        time.sleep(0.2)
+    time.sleep(1.0)  # inside an episode (the first builds the planner)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 130, err.decode()
+    assert b"interrupted" in err
+    subprocess.run([*cmd, "--store", str(clean)], check=True, capture_output=True)
+    interrupted, whole = _rows(store), {r["episode_id"]: r for r in _rows(clean)}
+    assert len(interrupted) < 4
+    for row in interrupted:
+        assert row == whole[row["episode_id"]]
+
+
+def test_bad_or_nested_options_are_checked_before_the_first_episode(tmp_path):
+    path = tmp_path / "s.sqlite"
+    bad = BenchmarkSpec(policies=("dwa",), episodes=1, policy_options={"dwa": {"bogus": 1}})
+    with pytest.raises(ConfigError, match="policy 'dwa' with options .*bogus"):
+        run_benchmark(bad, path, executor="serial")
+    assert not path.exists()
+    nested = BenchmarkSpec(policies=("go_straight",), episodes=1,
+                           sim_config={"orca": {"time_horizon": 3.0}})
+    assert run_benchmark(nested, path, executor="serial").errors == 0
+
+
+def test_retry_errors_replaces_the_failed_rows(tmp_path, monkeypatch):
+    from crowdnav.experiments import benchmark
+    from crowdnav.policies import REGISTRY
+
+    path = tmp_path / "s.sqlite"
+    spec = BenchmarkSpec(policies=("go_straight",), episodes=2)
+    real = REGISTRY["go_straight"]
+
+    class Failing:
+        name = "go_straight"
+
+        def reset(self):
+            raise RuntimeError("not today")
+
+        def act(self, obs, privileged=None):
+            return 0.0, 0.0
+
+    monkeypatch.setitem(REGISTRY, "go_straight", lambda **_: Failing())
+    benchmark._POLICIES.clear()
+    assert run_benchmark(spec, path, executor="serial").errors == 2
+    monkeypatch.setitem(REGISTRY, "go_straight", real)
+    benchmark._POLICIES.clear()
+    assert run_benchmark(spec, path, executor="serial").ran == 0  # skipped by default
+    again = run_benchmark(spec, path, executor="serial", retry_errors=True)
+    assert again.ran == 2 and again.errors == 0
+    assert [r["status"] for r in _rows(path)] == ["ok", "ok"]
+
+
+def test_reading_never_writes_to_the_file(tmp_path):
+    other = tmp_path / "other.sqlite"
+    with sqlite3.connect(other) as db:
+        db.execute("CREATE TABLE notes (text TEXT)")
+    before = other.read_bytes()
+    with pytest.raises(StoreError, match="not a result store"):
+        ResultStore(other)
+    assert other.read_bytes() == before

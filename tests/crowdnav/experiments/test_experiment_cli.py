@@ -21,8 +21,8 @@ def test_benchmark_tables_stats_plots_export(tmp_path, capsys):
     out, _ = capsys.readouterr()
     table = json.loads(out)
     assert [t["policy"] for t in table] == ["dwa", "go_straight"]
-    assert set(table[0]) == {"policy", "sim", "humans", "family", "episodes", "success_rate",
-                             "nav_time", "collision_freq", "frozen_freq"}
+    assert set(table[0]) == {"policy", "sim", "humans", "family", "split", "episodes",
+                             "success_rate", "nav_time", "collision_freq", "frozen_freq"}
     assert (tmp_path / "r_tables" / "tables.tex").is_file()
     assert main(["stats", "--store", store]) == 0
     assert "Shapiro-Wilk" in capsys.readouterr().out
@@ -69,4 +69,5 @@ def test_results_page_is_written_from_a_store(tmp_path):
     assert page["main"](["--store", str(store), "--out", str(out)]) == 0
     text = out.read_text()
     assert "| 3 | DWA | 2 |" in text and "/ 0.57 |" in text  # ours next to the paper's
-    assert "Shapiro-Wilk" in text and (tmp_path / "results" / "boxplots_orca.png").is_file()
+    assert "Shapiro-Wilk" in text
+    assert (tmp_path / "results" / "boxplots_doorway_test_orca.png").is_file()

@@ -58,14 +58,15 @@ def test_appendix_finds_the_shift_it_was_given_and_not_the_one_it_was_not():
     assert mw[("sicnav-p", "dwa", "nav_time")]["statistic"] == 0.0
     # a failed episode counts with the time limit
     samples = statistics.samples(_rows(np.random.default_rng(1), 3.0), 90.0)
-    assert samples[("orca", 3, "dwa")]["nav_time"][0] == 90.0
-    assert samples[("orca", 3, "dwa")]["collision_freq"][0] == pytest.approx(1 / 40)
+    setting = ("doorway", "test", "orca")
+    assert samples[(setting, 3, "dwa")]["nav_time"][0] == 90.0
+    assert samples[(setting, 3, "dwa")]["collision_freq"][0] == pytest.approx(1 / 40)
     sw = [r for r in tests["shapiro"] if r["policy"] == "dwa" and r["metric"] == "frozen_freq"]
     assert sw[0]["p_value"] == 1.0  # constant 10/40
     text = statistics.render_markdown(tests)
     assert "Mann-Whitney U, SICNav-p vs. others" in text and "| DWA | Nav. Time |" in text
     # scipy agrees on the stored samples
-    a, b = samples[("orca", 3, "sicnav-p")]["nav_time"], samples[("orca", 3, "dwa")]["nav_time"]
+    a, b = samples[(setting, 3, "sicnav-p")]["nav_time"], samples[(setting, 3, "dwa")]["nav_time"]
     assert mw[("sicnav-p", "dwa", "nav_time")]["p_value"] == stats.mannwhitneyu(a, b).pvalue
 
 
@@ -94,9 +95,22 @@ def test_plots_are_written(tmp_path):
     rows = _rows(np.random.default_rng(2), 1.0)
     files = box_plots(rows, tmp_path, 90.0) + decision_time_plot(rows, tmp_path)
     assert sorted(p.rsplit("/", 1)[1] for p in files) == [
-        "boxplots_orca.png", "boxplots_orca.svg", "decision_time.png", "decision_time.svg"]
+        "boxplots_doorway_test_orca.png", "boxplots_doorway_test_orca.svg",
+        "decision_time.png", "decision_time.svg"]
     import matplotlib.image as mpimg
 
-    image = mpimg.imread(tmp_path / "boxplots_orca.png")
+    image = mpimg.imread(tmp_path / "boxplots_doorway_test_orca.png")
     assert image.shape[0] > 200 and len(np.unique(image.reshape(-1, image.shape[-1]),
                                                   axis=0)) > 10
+
+
+def test_settings_are_never_pooled():
+    """Rows of two families (or splits) give separate samples, tables and tests."""
+    rows = [_row("dwa", s, True, 4.0, 20, 0, 1) for s in range(5)]
+    rows += [{**_row("dwa", s, True, 9.0, 20, 0, 1), "family": "doorway-headon"} for s in range(5)]
+    data = statistics.samples(rows, 90.0)
+    assert set(data) == {(("doorway", "test", "orca"), 3, "dwa"),
+                         (("doorway-headon", "test", "orca"), 3, "dwa")}
+    table = summary_rows(rows)
+    assert [(t["family"], t["nav_time"]) for t in table] == [("doorway", 4.0),
+                                                            ("doorway-headon", 9.0)]
