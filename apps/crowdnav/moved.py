@@ -25,13 +25,14 @@ class _MovedLoader(importlib.abc.Loader):
     def __init__(self, new: str) -> None:
         self.new = new
 
-    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
-        warnings.warn(f"{spec.name} moved to {self.new}; import it from there",
-                      DeprecationWarning, stacklevel=2)
-        return importlib.import_module(self.new)
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> None:
+        return None  # a placeholder module; exec_module swaps in the real one
 
     def exec_module(self, module: ModuleType) -> None:
-        """Nothing to run: the new module is already imported."""
+        """Bind the old name to the new module (whose own spec stays untouched)."""
+        warnings.warn(f"{module.__name__} moved to {self.new}; import it from there",
+                      DeprecationWarning, stacklevel=2)
+        sys.modules[module.__name__] = importlib.import_module(self.new)
 
 
 class _MovedFinder(importlib.abc.MetaPathFinder):

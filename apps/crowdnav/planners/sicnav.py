@@ -92,7 +92,8 @@ CACHE_SIZE = 16
 
 def _built(key: StructureKey, cfg: PlannerConfig, limits: UnicycleLimits) -> _Built:
     build = cfg.part("solver")
-    ck = (key, *(repr(build[f]) for f in structure_fields("solver")))
+    ck = (key, *(repr(sorted(v.items()) if isinstance(v, dict) else v)  # order-free dicts
+                 for v in (build[f] for f in structure_fields("solver"))))
     if ck in _CACHE:
         _CACHE.move_to_end(ck)
         return _CACHE[ck]

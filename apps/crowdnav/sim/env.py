@@ -4,8 +4,8 @@ is the `crowdnav.sim.wrappers.RecordEpisode` wrapper's job).
 - ``reset(options={"scenario": i})`` starts scenario i of the configured split; the scenario
   fully determines the episode, the seed only drives optional observation noise. A scenario's
   ``human_head_start_steps`` are played first (robot at rest, humans walking; recorded at
-  negative times), so the first observation is at time 0 with the humans in motion; reset's
-  ``info["head_start"]`` lists those steps' states. Without the
+  negative times), so the first observation is at time 0 with the humans in motion
+  (`head_start_steps` gives those states to recorders). Without the
   option a scenario index is drawn from the env's seeded generator (handy for RL training).
 - ``step((v, w))``: actions beyond the limits are clipped and reported in
   ``info["action"]``; NaN/inf or a wrong shape raise `ActionError`.
@@ -49,7 +49,7 @@ logger = logging.getLogger(__name__)
 
 class HeadStartStep(NamedTuple):
     """One state of the humans' head start: the applied control (None for the initial state)
-    and a copy of the world state after it (reset's ``info["head_start"]``)."""
+    and a copy of the world state after it (`CrowdNavEnv.head_start_steps`)."""
 
     control: tuple[float, float] | None
     state: Any
@@ -114,6 +114,7 @@ class CrowdNavEnv(gym.Env):
         self.action_space = self._action_space()
         self.world: World | None = None
         self._done = False
+        self._head_start: tuple[HeadStartStep, ...] = ()
         self._scenario_index = -1
 
     # --- scenarios ---------------------------------------------------------------------------
@@ -172,11 +173,9 @@ class CrowdNavEnv(gym.Env):
             events = self.world.step((0.0, 0.0))
             head_start.append(HeadStartStep(events.clip.applied, self.world.state.copy()))
         self._done = False
+        self._head_start = tuple(head_start) if len(head_start) > 1 else ()
         logger.debug("reset to scenario %d (%s)", index, scenario.name)
-        info = self._info(None, None)
-        info["episode"] = self._meta(scenario, index)
-        info["head_start"] = head_start if len(head_start) > 1 else []
-        return self._observation(), info
+        return self._observation(), self._info(None, None)
 
     def step(
         self, action: Any
@@ -219,6 +218,19 @@ class CrowdNavEnv(gym.Env):
             "rec = crowdnav.sim.RecordEpisode(env), and call rec.record(), or run "
             "crowdnav.experiments.rollout(env, policy, scenario)"
         )
+
+    def head_start_steps(self) -> tuple[HeadStartStep, ...]:
+        """The last reset's humans' head start, state by state (the first entry is the state
+        before it, control None); empty without a head start. For recorders: true simulator
+        states, never handed to a policy."""
+        return self._head_start
+
+    def episode_meta(self) -> dict:
+        """What identifies the current episode (scenario, index, family, split, human model,
+        robot, time limit), for records."""
+        if self.world is None:
+            raise SimulatorError("call reset() before episode_meta()")
+        return self._meta(self.world.scenario, self._scenario_index)
 
     def _meta(self, scenario: Scenario, index: int) -> dict:
         return {

@@ -79,10 +79,26 @@ def _optional_stats(value: list | None, steps: int) -> list | None:
         return None
     if len(value) != steps:
         raise RecordError(f"policy_stats must have one entry per step ({steps}), got {len(value)}")
+    out: list = []
     for k, entry in enumerate(value):
-        if entry is not None and not isinstance(entry, dict):
+        if entry is None:
+            out.append(None)
+            continue
+        if not isinstance(entry, dict):
             raise RecordError(f"policy_stats[{k}] must be null or a dictionary, got {entry!r}")
-    return [None if e is None else dict(e) for e in value]
+        clean = {}
+        for key, item in entry.items():
+            if isinstance(item, np.generic):  # numpy scalars: their Python value
+                item = item.item()
+            if not isinstance(key, str) or not (
+                    item is None or isinstance(item, str | bool | int)
+                    or (isinstance(item, float) and math.isfinite(item))):
+                raise RecordError(f"policy_stats[{k}][{key!r}] must be a string key with a "
+                                  f"null, string, boolean, integer or finite number value, "
+                                  f"got {item!r}")
+            clean[key] = item
+        out.append(clean)
+    return out
 
 
 @dataclass(frozen=True)

@@ -37,14 +37,14 @@ class RecordEpisode(gym.Wrapper):
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
-        world = self.env.unwrapped.world
+        env = self.env.unwrapped
+        world = env.world
         sc, cfg = world.scenario, world.config
         self._builder = RecordBuilder(
             dt=cfg.dt, robot_radius=cfg.robot_radius, robot_goal=sc.robot_goal,
-            human_radii=sc.human_radii, obstacles=sc.obstacles,
-            meta=info.get("episode", {}),
+            human_radii=sc.human_radii, obstacles=sc.obstacles, meta=env.episode_meta(),
         )  # fmt: skip
-        head_start = info.get("head_start") or ()
+        head_start = env.head_start_steps()
         for step in head_start:
             if step.control is not None:
                 self._builder.add_step(step.control)

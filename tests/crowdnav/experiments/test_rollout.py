@@ -89,6 +89,7 @@ def test_moved_names_still_work_with_a_deprecation_warning():
 
 def test_moved_modules_import_under_their_old_names_with_a_warning():
     import importlib
+    import importlib.util
     import sys
 
     import crowdnav.policies.trivial
@@ -105,3 +106,54 @@ def test_moved_modules_import_under_their_old_names_with_a_warning():
         from crowdnav.sim.doorway import HUMAN_RADIUS  # a name from the old module
     assert HUMAN_RADIUS == 0.3
     assert crowdnav.sim.scenarios.base.__name__ == "crowdnav.sim.scenarios.base"  # untouched
+    assert crowdnav.sim.scenarios.base.__spec__.name == "crowdnav.sim.scenarios.base"
+    assert importlib.util.find_spec("crowdnav.sim.scenarios.base").name == \
+        "crowdnav.sim.scenarios.base"
+
+
+def test_policies_see_no_simulator_state_in_info():
+    """The privileged info a policy gets holds plain facts, never simulator objects."""
+    seen = []
+
+    class Peeking:
+        name = "peeking"
+
+        def reset(self):
+            pass
+
+        def act(self, obs, privileged=None):
+            seen.append(dict(privileged))
+            return 0.0, 0.0
+
+    rollout(CrowdNavEnv("doorway", humans=3), Peeking(), 0, max_steps=2)
+    for info in seen:
+        assert "head_start" not in info
+        for value in info.values():
+            assert isinstance(value, int | float | bool | str | dict | list | np.ndarray), value
+
+
+def test_policy_stats_are_plain_json_values():
+    from crowdnav.sim.record import RecordError
+
+    class Stats:
+        name = "stats"
+
+        def __init__(self, value):
+            self.value = value
+
+        def reset(self):
+            pass
+
+        def act(self, obs, privileged=None):
+            return 0.0, 0.0
+
+        def annotations(self):
+            return {"policy_stats": {"iterations": self.value}}
+
+    env = CrowdNavEnv("doorway", humans=3)
+    record = rollout(env, Stats(np.int64(3)), 0, max_steps=1)
+    assert record.policy_stats[-1] == {"iterations": 3}
+    assert type(record.policy_stats[-1]["iterations"]) is int  # JSON-ready
+    record.to_json()
+    with pytest.raises(RecordError, match=r"policy_stats\[10\]\['iterations'\] .* got nan"):
+        rollout(env, Stats(float("nan")), 0, max_steps=1)
