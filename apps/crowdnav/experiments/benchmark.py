@@ -82,7 +82,9 @@ class BenchmarkSpec:
         first_scenario: index of the first scenario.
         seed: base seed; an episode's reset seed is drawn from (seed, scenario), the same for
             every policy (common random numbers), and only drives observation noise.
-        policy_options: policy name -> options for its factory (e.g. a planner's config).
+        policy_options: policy name -> options for its factory (e.g. a planner's config); part
+            of the configuration, so give the same to every run of a study (also options of
+            policies a run does not include).
         sim_config: `SimConfig` field changes (a dict as `SimConfig.from_dict` reads).
     """
 
@@ -130,9 +132,9 @@ class BenchmarkSpec:
             raise ConfigError(
                 f"the {self.split} split has {size} scenarios; first_scenario "
                 f"{self.first_scenario} + episodes {self.episodes} exceeds it")
-        unknown = set(self.policy_options) - set(self.policies)
-        if unknown:
-            raise ConfigError(f"policy_options for policies not in the run: {sorted(unknown)}")
+        unknown = set(self.policy_options) - set(POLICY_NAMES)
+        if unknown:  # options of policies not in this run are fine: they belong to the study
+            raise ConfigError(f"policy_options for unknown policies: {sorted(unknown)}")
         SimConfig.from_dict(dict(self.sim_config))  # validates, naming the field
 
     def configuration(self) -> dict[str, Any]:

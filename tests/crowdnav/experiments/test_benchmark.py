@@ -138,7 +138,7 @@ def test_bad_input_is_refused_and_no_row_is_touched(tmp_path):
     for bad, match in ((dict(episodes=0), "episodes"), (dict(split="test", first_scenario=499,
                        episodes=2), "500 scenarios"), (dict(sims=("boids",)), "sim"),
                        (dict(humans=3), "humans must be a non-empty list"),
-                       (dict(policy_options={"dwa": {}}), "not in the run")):
+                       (dict(policy_options={"teleport": {}}), "unknown policies")):
         with pytest.raises(ConfigError, match=match):
             BenchmarkSpec(**{"policies": ("go_straight",), **bad})
 
