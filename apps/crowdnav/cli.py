@@ -252,7 +252,7 @@ def _cmd_bench_planner(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from crowdnav.viz.demo import describe_files, metrics_table, run_demo
+    from crowdnav.experiments.demo import describe_files, metrics_table, run_demo
 
     if args.gif:
         print("note: --gif is no longer needed: the demo always writes GIFs", file=sys.stderr)

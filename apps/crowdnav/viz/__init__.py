@@ -8,7 +8,6 @@
 - `animation`: the animated GIF (and MP4 where `imageio-ffmpeg` is installed);
 - `style`: the one home of colours, sizes and the user-facing names of policies and scenarios;
 - `replay`: the self-contained HTML replay (``crowdnav replay RECORD.json``);
-- `demo`: ``crowdnav demo`` (runs the episodes, prints metrics, writes all of the above).
 """
 
 from .animation import animation_frames, write_gif, write_mp4

@@ -14,13 +14,13 @@ import crowdnav.sim
 import numpy as np
 import pytest
 from crowdnav.experiments.bench_planner import bench_planner, run_episode
+from crowdnav.experiments.demo import run_demo
 from crowdnav.planners import PlannerConfig, make_planner
 from crowdnav.planners.solver import DeadlineStop
 from crowdnav.planners.warm_start import keeps_clearance
 from crowdnav.robot import UnicycleLimits
 from crowdnav.sim.geometry import point_segment_distance
 from crowdnav.sim.metrics import episode_metrics
-from crowdnav.viz.demo import run_demo
 
 import bilevel as bl
 

@@ -18,9 +18,8 @@ import numpy as np
 
 from crowdnav.sim.metrics import EpisodeMetrics, episode_metrics
 from crowdnav.sim.record import EpisodeRecord
-
-from . import style
-from .replay import write_replay
+from crowdnav.viz import style
+from crowdnav.viz.replay import write_replay
 
 DEMO_POLICIES = ("sicnav-p", "mpc-cvmm")
 DEMO_SCENARIOS = ("0", "doorway-blocked")
@@ -143,7 +142,7 @@ def run_demo(out_dir: str | Path = "out/demo", *, policies: Sequence[str] | None
             say(f"{label}: wrote {len(run.files)} files in {time.perf_counter() - t0:.1f} s")
             runs.append(run)
         if len(runs) - first > 1:
-            from .snapshots import comparison_strips
+            from crowdnav.viz.snapshots import comparison_strips
 
             comparisons[scenario] = comparison_strips(
                 [r.record for r in runs[first:]], out / f"{_slug(scenario)}_comparison.png",
@@ -153,8 +152,9 @@ def run_demo(out_dir: str | Path = "out/demo", *, policies: Sequence[str] | None
 
 
 def _run(env, index: int, name: str, scenario: str, max_steps: int, config: dict) -> DemoRun:
-    from crowdnav.experiments import rollout
     from crowdnav.policies import make_policy
+
+    from .episode import rollout
 
     t0 = time.perf_counter()
     record = rollout(env, make_policy(name, **config), index, max_steps=max_steps)
@@ -163,8 +163,8 @@ def _run(env, index: int, name: str, scenario: str, max_steps: int, config: dict
 
 
 def _write(run: DemoRun, stem: Path, panels: int) -> None:
-    from .animation import write_gif, write_mp4
-    from .snapshots import snapshot_strip
+    from crowdnav.viz.animation import write_gif, write_mp4
+    from crowdnav.viz.snapshots import snapshot_strip
 
     files = run.files
     files["record"] = run.record.save(stem.with_suffix(".json"))

@@ -7,11 +7,12 @@ import io
 import numpy as np
 import pytest
 from crowdnav.cli import main
+from crowdnav.experiments import demo
 from crowdnav.sim.record import EpisodeRecord
-from crowdnav.viz import demo, style
+from crowdnav.viz import style
 from PIL import Image
 
-from .images import pixels_near
+from ..viz.images import pixels_near
 
 
 @pytest.fixture(scope="module")
