@@ -73,7 +73,7 @@ def replay(states, config: dict[str, dict] | None = None):
 
 
 def episodes(path, mode="mpcc", scenarios=(0, 1, 2), humans=3):
-    from crowdnav.experiments.bench_planner import run_episode
+    from crowdnav.experiments.bench_planner import planner_episode
     from crowdnav.planners import make_planner
     from crowdnav.sim import CrowdNavEnv
 
@@ -84,7 +84,7 @@ def episodes(path, mode="mpcc", scenarios=(0, 1, 2), humans=3):
     cmds, times, branches, lengths = [], [], [], []
     t0 = time.perf_counter()
     for s in scenarios:
-        res, _ = run_episode(planner, env, s, 60)
+        res, _ = planner_episode(planner, env, s, 60)
         cmds += [r.command for r in res]
         times += [r.total_time_s for r in res]
         branches += [r.branch for r in res]

@@ -29,7 +29,7 @@ class _Collecting(PlannerPolicy):
         return out
 
 
-def run_episode(planner, env, scenario: int, max_steps: int | None = None):
+def planner_episode(planner, env, scenario: int, max_steps: int | None = None):
     """Run one episode of `planner` with `crowdnav.experiments.rollout` (at most `max_steps`
     robot steps; None: until it ends); returns (the `PlanResult` of every step, the record)."""
     agent = _Collecting(planner)
@@ -60,7 +60,7 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     planner(obs, info)
     times, results, metrics = [], [], []
     for e in range(episodes):
-        res, record = run_episode(planner, env, first_scenario + e, max_steps)
+        res, record = planner_episode(planner, env, first_scenario + e, max_steps)
         results += res
         times += [r.total_time_s for r in res]
         metrics.append(episode_metrics(record))

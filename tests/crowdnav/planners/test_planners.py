@@ -8,7 +8,7 @@ import crowdnav.sim  # noqa: F401
 import gymnasium as gym
 import numpy as np
 import pytest
-from crowdnav.experiments.bench_planner import run_episode
+from crowdnav.experiments.bench_planner import planner_episode
 from crowdnav.planners import BRANCHES, SICNavPlanner, make_planner
 from crowdnav.planners.warm_start import certify
 from crowdnav.robot import UnicycleLimits
@@ -39,7 +39,7 @@ def _check_limits(results, v0=0.0):
 def _episode(name, scenario_set, max_steps, **cfg):
     env = _env(scenario_set)
     planner = make_planner(name, **cfg)
-    results, record = run_episode(planner, env, 0, max_steps)
+    results, record = planner_episode(planner, env, 0, max_steps)
     return results, episode_metrics(record), record.meta["terminated"]
 
 
@@ -70,7 +70,7 @@ def test_realtime_mode_answers_by_its_iterations_and_certifies_them():
     env = _env(humans=3)
     planner = make_planner("sicnav-p", solve_mode="realtime")
     cfg = planner.config
-    results, _ = run_episode(planner, env, 0, 25)
+    results, _ = planner_episode(planner, env, 0, 25)
     _check_limits(results)
     by = [r.status.split(":")[0] for r in results if r.branch == "solver"]
     assert by.count("realtime") >= 0.6 * len(results), by
@@ -104,7 +104,7 @@ def test_mpc_cvmm_runs_and_is_reported(scenario_set):
 def test_forced_failures_brake_safely_and_episode_continues(force):
     env = _env()
     planner = make_planner("sicnav-p", force=force)
-    results, _ = run_episode(planner, env, 0, 12)
+    results, _ = planner_episode(planner, env, 0, 12)
     assert len(results) == 12  # the episode went on
     assert all(r.branch != "solver" for r in results)
     _check_limits(results)
@@ -113,7 +113,7 @@ def test_forced_failures_brake_safely_and_episode_continues(force):
 def test_tiny_time_budget_stops_ipopt_and_falls_back():
     env = _env()
     planner = make_planner("sicnav-p", time_budget=1e-3)
-    results, _ = run_episode(planner, env, 0, 4)
+    results, _ = planner_episode(planner, env, 0, 4)
     assert len(results) == 4
     assert all(r.branch in ("warm_start", "shifted", "brake") for r in results)
     assert all("Solve_Succeeded" not in r.status for r in results)  # IPOPT was cut short
@@ -202,7 +202,7 @@ def _summary(name, humans, count, family="doorway"):
     planner = make_planner(name)
     metrics = []
     for s in range(count):
-        _, record = run_episode(planner, env, s, None)
+        _, record = planner_episode(planner, env, s, None)
         metrics.append(episode_metrics(record))
     return summarize(metrics)
 
@@ -271,7 +271,7 @@ def test_twenty_validation_scenes_n5_without_freezing():
     planner = make_planner("sicnav-p")
     metrics = []
     for s in range(20):
-        _, record = run_episode(planner, env, s, None)
+        _, record = planner_episode(planner, env, s, None)
         metrics.append(episode_metrics(record))
     summary = summarize(metrics)
     assert summary.success_rate == 1.0

@@ -13,7 +13,7 @@ import casadi as ca
 import crowdnav.sim
 import numpy as np
 import pytest
-from crowdnav.experiments.bench_planner import bench_planner, run_episode
+from crowdnav.experiments.bench_planner import bench_planner, planner_episode
 from crowdnav.experiments.demo import run_demo
 from crowdnav.planners import PlannerConfig, make_planner
 from crowdnav.planners.solver import DeadlineStop
@@ -134,7 +134,7 @@ def _forced_failure_episodes(scenes):
     planner = make_planner("sicnav-p", force="failure")
     contacts, metrics = {}, []
     for s in scenes:
-        results, record = run_episode(planner, env, s, None)
+        results, record = planner_episode(planner, env, s, None)
         assert all(r.branch != "solver" and np.all(np.isfinite(r.command)) for r in results)
         contacts[s] = moving_contacts(record)
         metrics.append(episode_metrics(record))
@@ -184,9 +184,9 @@ def test_fallback_warned_once_per_episode(caplog):
     env = _env()
     planner = make_planner("sicnav-p", force="failure")
     with caplog.at_level(logging.WARNING, logger="crowdnav.planners.sicnav"):
-        run_episode(planner, env, 0, 4)
+        planner_episode(planner, env, 0, 4)
         assert len(_warnings(caplog, "runs on its fallback")) == 1
-        run_episode(planner, env, 1, 4)  # reset() re-arms it
+        planner_episode(planner, env, 1, 4)  # reset() re-arms it
         assert len(_warnings(caplog, "runs on its fallback")) == 2
     assert not _warnings(caplog, "time_budget")
 
@@ -195,7 +195,7 @@ def test_time_budget_below_the_solve_time_warned_once(caplog):
     env = _env()
     planner = make_planner("sicnav-p", time_budget=1e-6)  # below any warm start, let alone solve
     with caplog.at_level(logging.WARNING, logger="crowdnav.planners.sicnav"):
-        results, _ = run_episode(planner, env, 0, 3)
+        results, _ = planner_episode(planner, env, 0, 3)
     assert all(r.branch != "solver" and r.info["budget_hit"] for r in results)
     assert all(r.status == "deadline: not started" for r in results)  # no solve started late
     (w,) = _warnings(caplog, "time_budget = 1e-06 s is below the solve time")
@@ -341,7 +341,7 @@ def test_bench_planner_and_run_demo_refuse_zero_steps_or_episodes(tmp_path):
         run_demo(tmp_path / "demo", max_steps=0)
     assert not (tmp_path / "demo").exists()
     with pytest.raises(ValueError, match="max_steps must be None or an integer >= 1, got 0"):
-        run_episode(make_planner("sicnav-np"), _env(), 0, 0)
+        planner_episode(make_planner("sicnav-np"), _env(), 0, 0)
 
 
 def test_other_numbers_refuse_bools():
