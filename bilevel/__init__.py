@@ -11,7 +11,9 @@ previous solution shifts one stage as the next warm start (`BilevelSolver.shift`
 
 Modules: reformulations/ (reductions with apply / lift / invert and a `Chain`), backends
 (nlpsol / conic factories), homotopy (the relaxation walk), active_set (branch solves with
-re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), stages (stage
+re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), implicit (the reduced-space
+strategy: lower levels solved numerically and differentiated on their active sets, explicit
+definitions evaluated forward), stages (stage
 maps and shifts), mpcc_solver (orchestration), bound_tightening / mip_backends /
 mixed_integer_solver (the global strategies), bilevel_solver (bilevel problems, certificates).
 Applications use only the names exported here.
@@ -45,6 +47,7 @@ from .errors import (
 )
 from .fast_eval import BufferedFunction
 from .homotopy import HomotopyRun, HomotopyStep
+from .implicit import ImplicitOptions, ImplicitSolver
 from .kernels import KernelRows
 from .kkt import KKTSystem, derive_kkt
 from .lower_level import ConvexLowerLevel
@@ -52,7 +55,7 @@ from .mip_backends import MIP_BACKENDS
 from .mixed_integer_solver import MixedIntegerSolver
 from .mpcc import MPCC, CanonicalMPCC, PairKind, PointAssessment
 from .mpcc_solver import MPCCResult, MPCCSolver, solve_mpcc
-from .problem import BilevelProblem, LowerLevelHandle
+from .problem import BilevelProblem, Definition, LowerLevelHandle
 from .qualification import QualificationReport, check_licq, check_lower_level, check_slater
 from .realtime import REALTIME_QP_SOLVERS, RealTimeOptions, RealTimeResult, RealTimeSolver
 from .reformulations import (
@@ -107,9 +110,12 @@ __all__ = [
     "Chain",
     "ConvexLowerLevel",
     "DeclarationError",
+    "Definition",
     "HomotopyOptions",
     "HomotopyRun",
     "HomotopyStep",
+    "ImplicitOptions",
+    "ImplicitSolver",
     "InverseData",
     "KKTSystem",
     "KernelRows",

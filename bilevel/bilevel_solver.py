@@ -109,14 +109,7 @@ class BilevelSolver:
                                           nlp_options, **solver_options)
         self.certify = certify
         self._stationarity: StationarityChecker | None = None
-        handles = problem.lower_levels
-        self._ll_args = ca.Function(
-            "ll_args",
-            [problem.decision_vector(), problem.p],
-            [ca.vertcat(h.y, h.parameters, h.lam, h.nu) for h in handles]
-            if handles
-            else [ca.SX(0, 1)],
-        )
+        self._ll_args = lower_level_arguments(problem)
         self.build_time_s = time.perf_counter() - t0
 
     def solve(
@@ -198,22 +191,44 @@ class BilevelSolver:
             if self._stationarity is None:
                 self._stationarity = StationarityChecker(self.mpcc_solver.canonical)
             cert.stationarity = self._stationarity.classify(res.z, p).kind
-        handles = self.problem.lower_levels
-        if not handles:
-            return cert
-        args = self._ll_args(w, p)
-        args = [args] if len(handles) == 1 else args
-        for h, a in zip(handles, args, strict=True):
-            a = np.array(a).ravel()
-            ll = h.lower_level
-            n_y, n_p = ll.n_y, ll.n_p
-            cert.lower_levels.append(
-                certify_lower_level(
-                    ll, a[:n_y], a[n_y : n_y + n_p], name=h.name, multipliers=a[n_y + n_p :]
-                )
-            )
-        return cert
+        return certify_point(self.problem, w, p, res, cert, self._ll_args)
 
+
+def lower_level_arguments(problem: BilevelProblem) -> ca.Function:
+    """(w, p) -> per lower-level instance [y; q; lam; nu] (for the certificates)."""
+    handles = problem.lower_levels
+    return ca.Function(
+        "ll_args",
+        [problem.decision_vector(), problem.p],
+        [ca.vertcat(h.y, h.parameters, h.lam, h.nu) for h in handles]
+        if handles
+        else [ca.SX(0, 1)],
+    )
+
+
+def certify_point(problem: BilevelProblem, w: np.ndarray, p: np.ndarray, res: MPCCResult,
+                  cert: Certificate | None = None, ll_args: ca.Function | None = None
+                  ) -> Certificate:
+    """The certificate of a point w of `problem` at parameters p: the MPCC residuals of `res`
+    and every lower level re-solved independently at its parameters (`certify_lower_level`)."""
+    if cert is None:
+        cert = Certificate(res.complementarity_residual, res.constraint_violation,
+                           optimality=res.optimality)
+    handles = problem.lower_levels
+    if not handles:
+        return cert
+    args = (ll_args if ll_args is not None else lower_level_arguments(problem))(w, p)
+    args = [args] if len(handles) == 1 else args
+    for h, a in zip(handles, args, strict=True):
+        a = np.array(a).ravel()
+        ll = h.lower_level
+        n_y, n_p = ll.n_y, ll.n_p
+        cert.lower_levels.append(
+            certify_lower_level(
+                ll, a[:n_y], a[n_y : n_y + n_p], name=h.name, multipliers=a[n_y + n_p :]
+            )
+        )
+    return cert
 
 def solve(
     problem: BilevelProblem,

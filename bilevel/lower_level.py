@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import cached_property
 
 import casadi as ca
@@ -41,6 +41,12 @@ class ConvexLowerLevel:
         parameter_samples: (k, n_p) parameter values checked in addition (inside the domain).
         allow_nonconvex: skip the refusal of a non-convex declaration (the KKT system is then
             only necessary, not sufficient, and certificates will say so).
+        numeric: an optional fast numeric solver for the implicit strategy
+            (`bilevel.ImplicitSolver`), batched over instances: ``numeric(Q)`` with Q an
+            (n, n_p) array of parameter rows returns ``(Y (n, n_y), Lam (n, n_g), Nu (n, n_h))``
+            or those plus ``converged`` (n,) bool: the argmin and its multipliers (lam >= 0 for
+            g <= 0) per row. Without it the implicit strategy solves each instance with IPOPT.
+            Other strategies ignore it.
     """
 
     def __init__(
@@ -58,8 +64,13 @@ class ConvexLowerLevel:
         parameter_samples: np.ndarray | None = None,
         allow_nonconvex: bool = False,
         seed: int = 0,
+        numeric: Callable[[np.ndarray], tuple] | None = None,
     ) -> None:
         self.name = str(name)
+        if numeric is not None and not callable(numeric):
+            raise DeclarationError(f"{name}: numeric must be a callable Q -> (Y, Lam, Nu), got "
+                                   f"{type(numeric).__name__}")
+        self.numeric = numeric
         self.y = as_symbol_vector(variables, f"{name}: variables")
         if self.y.numel() == 0:
             raise DeclarationError(f"{name}: a lower level needs at least one variable")

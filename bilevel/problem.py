@@ -70,6 +70,18 @@ class LowerLevelHandle:
         )
 
 
+@dataclass(frozen=True)
+class Definition:
+    """Upper-level variables defined explicitly, ``variables == expression`` (see
+    `BilevelProblem.define`): their positions in x and the constraint block of the rows."""
+
+    name: str
+    variables: ca.SX
+    expression: ca.SX
+    positions: np.ndarray  # in the decision vector w (all < n_x)
+    block: int  # index of the constraint block holding the rows variables - expression
+
+
 class BilevelProblem:
     """Upper level (variables, objective, constraints, parameters) plus lower levels.
 
@@ -110,6 +122,10 @@ class BilevelProblem:
         self._x_stage: list[int | None] = []  # per block of _x
         self._con_stage: list[int | None] = []  # per block of _cons
         self._stage: int | None = None  # the stage of the enclosing `with stage(t)` block
+        # explicit definitions (`define`, kernel outputs) and lower-level instances in
+        # declaration order: the order in which the implicit strategy eliminates them
+        self._definitions: list[Definition] = []
+        self._eliminations: list[tuple[str, int]] = []  # ("define" | "lower_level", index)
         if upper_variables is not None:
             x = as_symbol_vector(upper_variables, f"{name}: upper_variables")
             self._add_variable_symbols(x, lbx, ubx, x0, "upper_variables")
@@ -226,6 +242,78 @@ class BilevelProblem:
         """Upper-level equality expr == value (`stage` as in `subject_to`)."""
         self.subject_to(expr, value, value, name, stage=stage)
 
+    def define(self, var: ca.SX, expr: ExprLike, name: str | None = None, *,
+               stage: int | None = None) -> None:
+        """Declare the upper-level variables ``var`` as explicitly defined by ``expr`` (lifted
+        variables, e.g. the states of a multiple-shooting rollout): ``var == expr``.
+
+        For every strategy this is exactly ``equal(var - expr, name=name, stage=stage)`` (the
+        same rows in the same place), so nothing changes there. The implicit strategy
+        (`bilevel.ImplicitSolver`) instead eliminates ``var`` by evaluating ``expr`` forward,
+        in declaration order; ``expr`` may use parameters, free variables and whatever was
+        defined or solved (lower levels) before this call, never ``var`` itself or a later
+        definition (checked when an implicit solver is built). Each entry of ``var`` must be
+        one upper-level variable (declared with `variable`, any slice) defined at most once.
+        """
+        label = name or f"c{len(self._cons)}"
+        v = as_expression_vector(var, f"{self.name}: define {label!r} variable")
+        e = as_expression_vector(expr, f"{self.name}: define {label!r} expression")
+        if v.numel() == 0:
+            raise DeclarationError(f"{self.name}: define {label!r} has no variables")
+        if e.numel() != v.numel():
+            raise DeclarationError(
+                f"{self.name}: define {label!r}: {v.numel()} variables but the expression has "
+                f"{e.numel()} entries")
+        n_x = int(self.x.numel())
+        try:
+            pos = self.index_of(v)
+        except DeclarationError as exc:
+            raise DeclarationError(
+                f"{self.name}: define {label!r}: every entry must be an upper-level variable "
+                f"({exc})") from None
+        if np.any(pos >= n_x):
+            k = int(np.flatnonzero(pos >= n_x)[0])
+            raise DeclarationError(
+                f"{self.name}: define {label!r}: {v[k]} is a lower-level symbol; only "
+                "upper-level variables can be defined")
+        if len(set(pos.tolist())) != pos.size:
+            raise DeclarationError(f"{self.name}: define {label!r} repeats a variable")
+        taken = {int(i): d.name for d in self._definitions for i in d.positions}
+        for k, i in enumerate(pos.tolist()):
+            if i in taken:
+                raise DeclarationError(
+                    f"{self.name}: define {label!r}: {v[k]} is already defined by "
+                    f"{taken[i]!r}")
+        self.equal(v - e, name=name, stage=stage)
+        self._add_definition(Definition(label, v, e, pos, len(self._cons) - 1))
+
+    def _add_definition(self, d: Definition) -> None:
+        self._eliminations.append(("define", len(self._definitions)))
+        self._definitions.append(d)
+
+    @property
+    def definitions(self) -> list[Definition]:
+        """The explicit definitions (`define`, and every kernel's outputs), in order."""
+        return list(self._definitions)
+
+    @property
+    def eliminations(self) -> list[tuple[str, int]]:
+        """Definitions and lower-level instances in declaration order: ``("define", i)``
+        (index into `definitions`) or ``("lower_level", k)`` (into `lower_levels`)."""
+        return list(self._eliminations)
+
+    @property
+    def constraint_blocks(self) -> list[tuple[str, ca.SX, np.ndarray, np.ndarray]]:
+        """The upper-level constraint blocks in row order: (name, expression, lb, ub)."""
+        return [(n, c, lo, hi) for n, c, lo, hi in zip(self._con_names, self._cons, self._lbc,
+                                                       self._ubc, strict=True)]
+
+    def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lbx, ubx) of the upper-level variables x (the first entries of w)."""
+        if not self._lbx:
+            return np.zeros(0), np.zeros(0)
+        return np.concatenate(self._lbx), np.concatenate(self._ubx)
+
     def kernel(self, fun: ca.Function, arguments: Sequence[ExprLike], name: str, *,
                stage: int | None = None) -> list[ca.SX]:
         """Evaluate ``fun`` at each argument column as lifted variables (see
@@ -257,6 +345,11 @@ class BilevelProblem:
         rows = [z[k * n_o:(k + 1) * n_o] - fun(a) for k, a in enumerate(cols)]
         self.equal(ca.vertcat(*rows), name=name, stage=t)
         self._kernels.append(KernelRows(name, fun, ca.horzcat(*cols), out, row))
+        # the outputs are explicit definitions z_k = fun(a_k) (same rows): the implicit
+        # strategy evaluates them forward
+        self._add_definition(Definition(name, z, ca.vertcat(*[fun(a) for a in cols]),
+                                        np.arange(out, out + n_o * len(cols)),
+                                        len(self._cons) - 1))
         return [z[k * n_o:(k + 1) * n_o] for k in range(len(cols))]
 
     def add_lower_level(
@@ -295,6 +388,7 @@ class BilevelProblem:
             y_init=as_bounds(y_init, ll.n_y, 0.0, f"{self.name}: y_init of {label}"),
             stage=t,
         )
+        self._eliminations.append(("lower_level", len(self.lower_levels)))
         self.lower_levels.append(handle)
         self._index = None
         return handle

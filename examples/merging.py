@@ -129,9 +129,12 @@ def build_problem(cfg: MergeConfig) -> MergeMPC:
             s_e, v_e, lat, s_h, v_h = (prev[i] for i in range(len(STATE)))
             h = prob.add_lower_level(human, ca.vertcat(s_e - s_h, v_e - v_h, a, lat),
                                      name=f"human_{t}")
-            prob.equal(x - ca.vertcat(s_e + dt * v_e + k * a, v_e + dt * a, lat + dt * u,
+            # the state after the step, an explicit definition (for every strategy but the
+            # implicit one exactly the equality rows x - f(...) = 0; the implicit strategy
+            # evaluates it forward)
+            prob.define(x, ca.vertcat(s_e + dt * v_e + k * a, v_e + dt * a, lat + dt * u,
                                       s_h + dt * v_h + k * h.y, v_h + dt * h.y),
-                       name=f"dynamics_{t}")
+                        name=f"dynamics_{t}")
             gap = x[0] - x[3]
             prob.subject_to(gap - cfg.d_safe * x[2] + cfg.big_m * (1 - x[2]), lb=0,
                             ub=np.inf, name=f"merge_gap_{t}")

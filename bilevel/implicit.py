@@ -1,0 +1,745 @@
+"""The implicit (reduced-space) strategy: lower levels and explicit definitions eliminated.
+
+Instead of replacing every lower level by its KKT system (the MPCC of the other strategies), the
+implicit strategy keeps only the upper level's *free* variables u: those not defined explicitly
+(`BilevelProblem.define`, kernel outputs) and not belonging to a lower level. Every iterate is
+completed by a forward pass in declaration order:
+
+- a definition ``v = e(w, p)`` is evaluated (definitions between two lower-level rounds are
+  composed symbolically into one CasADi function);
+- a lower-level instance is solved numerically at its parameters ``q(w, p)``, batched over the
+  instances of one lower level that need the same round (`ConvexLowerLevel.numeric`, default:
+  IPOPT per instance), giving ``y``, ``lam``, ``nu``.
+
+Derivatives of the completed point w(u) come from the chain rule: each step's output z_k
+depends on u and on the earlier outputs through the partial Jacobians of its expression (CasADi)
+and, for a lower level, through the implicit function theorem on its active set (multipliers
+above `ImplicitOptions.active_tol`),
+
+    [ H   A_a^T  J_h^T ] [dy    ]     [ d(grad_y L)/dq ]
+    [ A_a   0      0   ] [dlam_a] = - [ d g_a / dq     ] dq,    dlam_i = 0 off the active set,
+    [ J_h   0      0   ] [dnu   ]     [ d h / dq       ]
+
+so that dz = E dz + B du with E strictly lower triangular in declaration order, and
+dw/du = [I; (I - E)^-1 B]. Each iteration then solves a dense QP over u,
+
+    min_d 1/2 d^T (W^T H_F W + reg I) d + (W^T grad F)^T d
+    s.t.  lbc - c <= (J_c W) d <= ubc - c,   lbx - u <= d <= ubx - u,
+
+(Gauss-Newton: the objective's own Hessian in w, which must be positive semidefinite, through
+the linearised map; the curvature of the definitions, of the lower levels' solution maps and of
+the constraints is dropped) and takes a step accepted by backtracking on an l1 merit function
+``F + mu * sum(violation of c)``. The reduced problem is smooth except where a lower level's
+active set switches; there the model is one-sided (weakly active rows count as inactive).
+
+Converged: largest constraint violation <= ``tol`` and reduced dual residual
+``|grad F~ + J~^T lam + lam_x|_inf`` (scaled as IPOPT scales it) <= ``dual_tol``. Every
+returned point is completed by the forward pass, so its predictions are argmins of their lower
+levels (to the numeric solver's precision) whether or not the iteration converged; the result
+still reports the full MPCC's residuals and, with ``certify=True``, the independent certificate.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import piqp
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import DeclarationError, OptionError
+from .fast_eval import BufferedFunction
+from .lower_level import ConvexLowerLevel
+from .mpcc import MPCC
+from .problem import BilevelProblem
+from .reformulations.base import typed_option
+from .symbols import casadi_name, finite_vector
+
+
+@dataclass(frozen=True)
+class ImplicitOptions:
+    """Options of `ImplicitSolver.solve` (defaults in the signature).
+
+    max_iter: reduced SQP iterations per call at most (>= 1).
+    tol: largest constraint violation of a converged answer (> 0).
+    dual_tol: largest scaled reduced dual residual of a converged answer (> 0).
+    regularization: added to the reduced Hessian's diagonal (>= 0): keeps the QP strictly
+        convex in free variables the objective does not curve.
+    line_search: backtrack on the l1 merit function (False: full steps, unchecked).
+    max_backtracks: halvings of a step before the call stops ("line_search_failed", >= 0).
+    armijo: sufficient-decrease fraction of the merit's directional derivative (in (0, 0.5)).
+    active_tol: a lower-level inequality is active when its multiplier exceeds this times
+        max(1, the instance's largest multiplier) (> 0).
+    qp_tol: absolute tolerance of the dense QP solver (piqp, > 0).
+    """
+
+    max_iter: int = 10
+    tol: float = 1e-6
+    dual_tol: float = 1e-6
+    regularization: float = 1e-8
+    line_search: bool = True
+    max_backtracks: int = 10
+    armijo: float = 1e-4
+    active_tol: float = 1e-6
+    qp_tol: float = 1e-9
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, typed_option(
+                f"ImplicitOptions.{f.name}", getattr(self, f.name), f.type, OptionError))
+        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
+            raise OptionError(f"ImplicitOptions.max_iter = {self.max_iter!r} (an integer >= 1)")
+        if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
+            raise OptionError(
+                f"ImplicitOptions.max_backtracks = {self.max_backtracks!r} (an integer >= 0)")
+        for name in ("tol", "dual_tol", "qp_tol", "active_tol"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise OptionError(f"ImplicitOptions.{name} = {v!r} (a finite number > 0)")
+        if not (np.isfinite(self.regularization) and self.regularization >= 0):
+            raise OptionError(
+                f"ImplicitOptions.regularization = {self.regularization!r} (a number >= 0)")
+        if not 0.0 < self.armijo < 0.5:
+            raise OptionError(f"ImplicitOptions.armijo = {self.armijo!r} (in (0, 0.5))")
+
+
+@dataclass
+class _Step:
+    """One elimination step: a definition or a lower-level instance."""
+
+    kind: str  # "define" | "lower_level"
+    name: str
+    index: int  # into problem.definitions / problem.lower_levels
+    outputs: np.ndarray  # positions in w it sets
+    expression: ca.SX  # the definition's expression, or the instance's parameters q
+    round: int = 0
+
+
+@dataclass
+class _Group:
+    """The instances of one lower level solved in one round (one batched numeric call)."""
+
+    lower_level: ConvexLowerLevel
+    steps: list[int]  # indices into ImplicitSolver.steps
+    y_pos: np.ndarray  # (n, n_y) positions in w
+    lam_pos: np.ndarray  # (n, n_g)
+    nu_pos: np.ndarray  # (n, n_h)
+
+
+class _QPLowerLevel:
+    """The default numeric solver of a QP lower level: piqp's dense interior point per
+    instance (min 1/2 y'Py + q'y s.t. J_h y = -h_0, J_g y <= -g_0), multipliers included."""
+
+    def __init__(self, ll: ConvexLowerLevel):
+        self.ll = ll
+        self.data = ll.quadratic_data
+
+    def __call__(self, Q: np.ndarray):
+        ll, n = self.ll, Q.shape[0]
+        Y, Lam, Nu = np.zeros((n, ll.n_y)), np.zeros((n, ll.n_g)), np.zeros((n, ll.n_h))
+        ok = np.zeros(n, bool)
+        for i in range(n):
+            Pm, q, _, Jg, g0, _, Jh, h0 = (np.array(a, dtype=float) for a in self.data(Q[i]))
+            qp = piqp.DenseSolver()
+            qp.settings.verbose = False
+            qp.settings.eps_abs = 1e-11
+            qp.settings.eps_rel = 0.0
+            qp.setup(0.5 * (Pm + Pm.T), q.ravel(),
+                     Jh.reshape(ll.n_h, ll.n_y) if ll.n_h else None,
+                     -h0.ravel() if ll.n_h else None,
+                     Jg.reshape(ll.n_g, ll.n_y) if ll.n_g else None,
+                     None, -g0.ravel() if ll.n_g else None)
+            ok[i] = str(qp.solve()).endswith("SOLVED")
+            r = qp.result
+            Y[i] = r.x
+            if ll.n_g:
+                Lam[i] = np.maximum(r.z_u, 0.0)
+            if ll.n_h:
+                Nu[i] = r.y
+        return Y, Lam, Nu, ok
+
+
+class _IpoptLowerLevel:
+    """The default numeric solver of a lower level: IPOPT on each instance (tight tolerances),
+    returning the argmin and its multipliers in the batched `ConvexLowerLevel.numeric` form."""
+
+    def __init__(self, ll: ConvexLowerLevel):
+        self.ll = ll
+        nlp = {"x": ll.y, "p": ll.p, "f": ll.f, "g": ca.vertcat(ll.g, ll.h)}
+        self.solver = ca.nlpsol(casadi_name(ll.name, "implicit_ll"), "ipopt", nlp, {
+            "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
+            "ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-12, "ipopt.compl_inf_tol": 1e-12,
+            "ipopt.acceptable_iter": 0, "ipopt.max_iter": 500})
+        self.lbg = np.concatenate([np.full(ll.n_g, -np.inf), np.zeros(ll.n_h)])
+        self.ubg = np.zeros(ll.n_g + ll.n_h)
+
+    def __call__(self, Q: np.ndarray):
+        ll, n = self.ll, Q.shape[0]
+        Y, Lam, Nu = np.zeros((n, ll.n_y)), np.zeros((n, ll.n_g)), np.zeros((n, ll.n_h))
+        ok = np.zeros(n, bool)
+        for i in range(n):
+            r = self.solver(x0=0.0, p=Q[i], lbg=self.lbg, ubg=self.ubg)
+            ok[i] = bool(self.solver.stats()["success"])
+            Y[i] = np.array(r["x"]).ravel()
+            lam = np.array(r["lam_g"]).ravel()
+            Lam[i] = np.maximum(lam[:ll.n_g], 0.0)
+            Nu[i] = lam[ll.n_g:]
+        return Y, Lam, Nu, ok
+
+
+def _csc(s: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    return (np.array(s.row(), dtype=np.int64), np.array(s.colind(), dtype=np.int64),
+            (s.size1(), s.size2()))
+
+
+class ImplicitSolver:
+    """Build once, solve many: the implicit strategy on a `BilevelProblem` (module docstring).
+
+    Args:
+        problem: the declared problem. Its explicit definitions (`BilevelProblem.define`,
+            kernels) and lower levels are eliminated; the other upper-level variables are the
+            reduced variables. The objective must be convex in the decision vector w.
+        options: default `ImplicitOptions` of each solve.
+        certify: re-solve every lower level after each solve (`bilevel.verify`), as
+            `BilevelSolver` does.
+        mpcc: the problem's MPCC (`problem.to_mpcc()`), if already built: the results report
+            its residuals at the completed point.
+
+    Raises DeclarationError when a definition or lower level uses something declared after it
+    (or itself), since the forward pass runs in declaration order.
+    """
+
+    def __init__(self, problem: BilevelProblem, options: ImplicitOptions | None = None, *,
+                 certify: bool = True, mpcc: MPCC | None = None) -> None:
+        t0 = time.perf_counter()
+        if not isinstance(problem, BilevelProblem):
+            raise DeclarationError(f"ImplicitSolver expects a BilevelProblem, got "
+                                   f"{type(problem).__name__}")
+        self.problem = prob = problem
+        self.options = options or ImplicitOptions()
+        if not isinstance(self.options, ImplicitOptions):
+            raise OptionError(f"{prob.name}: options must be ImplicitOptions, got "
+                              f"{type(self.options).__name__}")
+        self.certify = certify
+        self.mpcc = mpcc if mpcc is not None else prob.to_mpcc()
+        w, P = prob.decision_vector(), prob.p
+        self.n_w, n_x = int(w.numel()), int(prob.x.numel())
+        self.n_p = int(P.numel())
+        self.steps = self._steps()
+        producer = np.full(self.n_w, -1)
+        for k, s in enumerate(self.steps):
+            producer[s.outputs] = k
+        self.u_pos = np.flatnonzero(producer[:n_x] < 0)
+        self.n_u = int(self.u_pos.size)
+        if self.n_u == 0:
+            raise DeclarationError(f"{prob.name}: the implicit strategy needs at least one free "
+                                   "upper-level variable (every one is defined)")
+        self._check_order(w, producer)
+        self._rounds(w, producer)
+        lbx, ubx = prob.variable_bounds()
+        self.lbu, self.ubu = lbx[self.u_pos], ubx[self.u_pos]
+        self._build_forward(w, P)
+        self._build_derivatives(w, P, lbx, ubx)
+        self._numeric: dict[int, Callable] = {}
+        self._kkt_residual = self._build_kkt_residual(w, P)
+        self._ll_args: ca.Function | None = None
+        self.build_time_s = time.perf_counter() - t0
+
+    # --- structure ----------------------------------------------------------------------------
+    def _steps(self) -> list[_Step]:
+        prob = self.problem
+        defs, handles = prob.definitions, prob.lower_levels
+        out = []
+        for kind, i in prob.eliminations:
+            if kind == "define":
+                d = defs[i]
+                out.append(_Step(kind, d.name, i, np.asarray(d.positions, int), d.expression))
+            else:
+                h = handles[i]
+                pos = prob.index_of(ca.vertcat(h.y, h.lam, h.nu))
+                out.append(_Step(kind, h.name, i, pos, h.parameters))
+        return out
+
+    def _depends(self, expr: ca.SX, w: ca.SX) -> np.ndarray:
+        """Positions of w that `expr` depends on (structurally)."""
+        if expr.numel() == 0:
+            return np.zeros(0, int)
+        s = ca.jacobian_sparsity(expr, w)
+        return np.unique(np.array(s.get_col(), dtype=int))
+
+    def _check_order(self, w: ca.SX, producer: np.ndarray) -> None:
+        prob = self.problem
+        self._deps = []
+        for k, s in enumerate(self.steps):
+            deps = self._depends(s.expression, w)
+            late = deps[producer[deps] >= k]
+            if late.size:
+                i = int(late[0])
+                later = self.steps[int(producer[i])]
+                what = ("its own variable" if later is s else
+                        f"{'definition' if later.kind == 'define' else 'lower level'} "
+                        f"{later.name!r}, declared after it")
+                own = "definition" if s.kind == "define" else "lower level (parameters)"
+                raise DeclarationError(
+                    f"{prob.name}: {own} {s.name!r} uses {w[i].name()}, which is set by {what}; "
+                    "the implicit strategy evaluates definitions and lower levels in "
+                    "declaration order, so declare what an expression uses before it")
+            self._deps.append(deps)
+
+    def _rounds(self, w: ca.SX, producer: np.ndarray) -> None:
+        """Round of each step: lower levels of round r are solved once everything of rounds
+        < r is known; a definition takes the latest round of what it uses."""
+        for k, s in enumerate(self.steps):
+            prev = [self.steps[int(j)].round for j in producer[self._deps[k]] if j >= 0]
+            r = max(prev, default=0)
+            s.round = r + 1 if s.kind == "lower_level" else r
+        self.n_rounds = max((s.round for s in self.steps), default=0)
+
+    # --- forward pass -------------------------------------------------------------------------
+    def _build_forward(self, w: ca.SX, P: ca.SX) -> None:
+        """Per round r: one function (w, p) -> (the definitions of round r, composed; the
+        parameters of each lower-level group of round r + 1), and the groups themselves."""
+        prob = self.problem
+        self._groups: list[list[_Group]] = []  # per round r >= 1 (index r - 1)
+        for r in range(1, self.n_rounds + 1):
+            by_ll: dict[int, list[int]] = {}
+            for k, s in enumerate(self.steps):
+                if s.kind == "lower_level" and s.round == r:
+                    ll = prob.lower_levels[s.index].lower_level
+                    by_ll.setdefault(id(ll), []).append(k)
+            groups = []
+            for ks in by_ll.values():
+                ll = prob.lower_levels[self.steps[ks[0]].index].lower_level
+                pos = np.array([self.steps[k].outputs for k in ks])
+                groups.append(_Group(ll, ks, pos[:, :ll.n_y], pos[:, ll.n_y:ll.n_y + ll.n_g],
+                                     pos[:, ll.n_y + ll.n_g:]))
+            self._groups.append(groups)
+        self._forward: list[tuple[BufferedFunction, np.ndarray, list[tuple[int, int]]]] = []
+        for r in range(self.n_rounds + 1):
+            syms, vals, pos = [], [], []
+            for s in self.steps:
+                if s.kind != "define" or s.round != r:
+                    continue
+                e = s.expression
+                if syms:  # compose with this round's earlier definitions
+                    e = ca.substitute(e, ca.vertcat(*syms), ca.vertcat(*vals))
+                syms.append(w[s.outputs.tolist()])
+                vals.append(e)
+                pos.append(s.outputs)
+            outs = [ca.densify(ca.vertcat(*vals)) if vals else ca.SX(0, 1)]
+            shapes = []
+            for g in (self._groups[r] if r < self.n_rounds else []):
+                q = ca.horzcat(*[self.steps[k].expression for k in g.steps])
+                if syms:
+                    q = ca.substitute(q, ca.vertcat(*syms), ca.vertcat(*vals))
+                outs.append(ca.densify(q))
+                shapes.append((int(q.size1()), int(q.size2())))
+            fun = ca.Function(casadi_name(prob.name, "implicit_forward", r), [w, P], outs)
+            self._forward.append((BufferedFunction(fun),
+                                  np.concatenate(pos) if pos else np.zeros(0, int), shapes))
+
+    def _solver_of(self, ll: ConvexLowerLevel) -> Callable:
+        key = id(ll)
+        if key not in self._numeric:
+            if ll.numeric is not None:
+                self._numeric[key] = ll.numeric
+            else:
+                self._numeric[key] = _QPLowerLevel(ll) if ll.is_qp else _IpoptLowerLevel(ll)
+        return self._numeric[key]
+
+    def forward(self, u: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """The completed decision vector w(u) at parameters p, and how the lower levels went
+        (``converged``: all instances solved; ``lower_level_s``: time in numeric solves)."""
+        w = np.zeros(self.n_w)
+        w[self.u_pos] = u
+        t_ll, ok = 0.0, True
+        for r in range(self.n_rounds + 1):
+            if r >= 1:
+                for g, Q in zip(self._groups[r - 1], self._pending, strict=True):
+                    t = time.perf_counter()
+                    out = self._solver_of(g.lower_level)(Q)
+                    t_ll += time.perf_counter() - t
+                    ok = self._store(g, Q, out, w) and ok
+            fun, pos, shapes = self._forward[r]
+            res = fun(w, p)
+            if pos.size:
+                w[pos] = res[0]
+            self._pending = [res[1 + i].reshape(shape, order="F").T.copy()
+                             for i, shape in enumerate(shapes)]
+        return w, {"converged": ok, "lower_level_s": t_ll}
+
+    def _store(self, g: _Group, Q: np.ndarray, out: tuple, w: np.ndarray) -> bool:
+        ll, n = g.lower_level, Q.shape[0]
+        if not isinstance(out, tuple) or len(out) not in (3, 4):
+            raise DeclarationError(
+                f"{ll.name}: numeric solver must return (Y, Lam, Nu) or (Y, Lam, Nu, converged), "
+                f"got {type(out).__name__}")
+        parts = []
+        for label, arr, m in (("Y", out[0], ll.n_y), ("Lam", out[1], ll.n_g),
+                              ("Nu", out[2], ll.n_h)):
+            a = np.asarray(arr, dtype=float)
+            if a.size != n * m:
+                raise DeclarationError(f"{ll.name}: numeric solver returned {label} of shape "
+                                       f"{a.shape}, expected ({n}, {m})")
+            parts.append(a.reshape(n, m))
+        w[g.y_pos], w[g.lam_pos], w[g.nu_pos] = parts
+        ok = bool(np.all(out[3])) if len(out) == 4 else True
+        return ok and all(np.all(np.isfinite(a)) for a in parts)
+
+    # --- derivatives --------------------------------------------------------------------------
+    def _build_derivatives(self, w: ca.SX, P: ca.SX, lbx: np.ndarray, ubx: np.ndarray) -> None:
+        prob = self.problem
+        defs = [s for s in self.steps if s.kind == "define"]
+        lls = [s for s in self.steps if s.kind == "lower_level"]
+        e_def = ca.vertcat(*[s.expression for s in defs]) if defs else ca.SX(0, 1)
+        e_q = ca.vertcat(*[s.expression for s in lls]) if lls else ca.SX(0, 1)
+        # the constraints of the reduced problem: every block that is not a definition, and
+        # the bounds of defined variables as rows
+        def_blocks = {d.block for d in prob.definitions}
+        rows, lbc, ubc = [], [], []
+        for b, (_, c, lo, hi) in enumerate(prob.constraint_blocks):
+            if b not in def_blocks:
+                rows.append(c)
+                lbc.append(lo)
+                ubc.append(hi)
+        d_pos = np.concatenate([s.outputs for s in defs]) if defs else np.zeros(0, int)
+        bounded = d_pos[np.isfinite(lbx[d_pos]) | np.isfinite(ubx[d_pos])]
+        if bounded.size:
+            rows.append(w[bounded.tolist()])
+            lbc.append(lbx[bounded])
+            ubc.append(ubx[bounded])
+        c = ca.vertcat(*rows) if rows else ca.SX(0, 1)
+        self.lbc = np.concatenate(lbc) if lbc else np.zeros(0)
+        self.ubc = np.concatenate(ubc) if ubc else np.zeros(0)
+        self.n_c = int(c.numel())
+        self.eq = np.flatnonzero(self.lbc == self.ubc)
+        self.ineq = np.flatnonzero(self.lbc != self.ubc)
+        f = prob._objective
+        H_f, grad_f = ca.hessian(f, w)
+        J_def, J_q, J_c = (ca.jacobian(e, w) for e in (e_def, e_q, c))
+        self._shapes = {name: _csc(M.sparsity()) for name, M in
+                        (("J_def", J_def), ("J_q", J_q), ("J_c", J_c), ("H_f", H_f))}
+        nz = [ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1))
+              for M in (J_def, J_q, J_c, H_f)]
+        self._derivs = BufferedFunction(ca.Function(
+            casadi_name(prob.name, "implicit_derivatives"), [w, P],
+            [f, ca.densify(grad_f), ca.densify(c), ca.densify(e_q), *nz]))
+        self._values = BufferedFunction(ca.Function(
+            casadi_name(prob.name, "implicit_merit"), [w, P], [f, ca.densify(c)]))
+        # the objective's curvature, on the entries of w it touches (Gauss-Newton needs it
+        # positive semidefinite there)
+        self._hess_vars = np.unique(np.array(H_f.sparsity().row(), dtype=int))
+        self._hess_const = not bool(ca.depends_on(ca.vec(H_f), ca.vertcat(w, P))) \
+            if H_f.nnz() else True
+        self._hess_ok: bool | None = None
+        # z: every eliminated entry, in step (declaration) order; rows of P = dz/dw
+        self.z_pos = np.concatenate([s.outputs for s in self.steps]) if self.steps \
+            else np.zeros(0, int)
+        n_z = self.z_pos.size
+        # positions of each step's rows in z order
+        z_of_w = np.full(self.n_w, -1)
+        z_of_w[self.z_pos] = np.arange(n_z)
+        self._z_of_w = z_of_w
+        self._def_z = z_of_w[d_pos] if defs else np.zeros(0, int)
+        # per lower-level group (over all rounds): the sensitivity function, mapped
+        self._sens = []
+        q_off = 0
+        q_start = {}
+        for s in lls:
+            q_start[id(s)] = q_off
+            q_off += int(s.expression.numel())
+        by_ll: dict[int, list[_Step]] = {}
+        for s in lls:
+            by_ll.setdefault(id(prob.lower_levels[s.index].lower_level), []).append(s)
+        for ss in by_ll.values():
+            ll = prob.lower_levels[ss[0].index].lower_level
+            self._sens.append(self._sensitivity_group(ll, ss, q_start))
+        self._n_z = n_z
+
+    def _sensitivity_group(self, ll: ConvexLowerLevel, ss: list[_Step], q_start: dict) -> dict:
+        y, q = ll.y, ll.p
+        lam, nu = ca.SX.sym("lam", ll.n_g), ca.SX.sym("nu", ll.n_h)
+        L = ll.f + (ca.dot(lam, ll.g) if ll.n_g else 0) + (ca.dot(nu, ll.h) if ll.n_h else 0)
+        gy = ca.gradient(L, y)
+        outs = [ca.jacobian(gy, y), ca.jacobian(ll.g, y), ca.jacobian(ll.h, y),
+                ca.jacobian(gy, q), ca.jacobian(ll.g, q), ca.jacobian(ll.h, q)]
+        fun = ca.Function(casadi_name(ll.name, "ift"), [y, q, lam, nu],
+                          [ca.densify(o) for o in outs])
+        n = len(ss)
+        mapped = fun.map(n)
+        n_y, n_g, n_h, n_p = ll.n_y, ll.n_g, ll.n_h, ll.n_p
+        out_pos = np.array([s.outputs for s in ss])  # (n, n_y + n_g + n_h)
+        K = n_y + n_g + n_h
+        q_rows = np.array([q_start[id(s)] for s in ss])
+        z_rows = self._z_of_w[out_pos]  # (n, K)
+        # COO pattern of the block-diagonal S (z rows x q rows)
+        rows = np.broadcast_to(z_rows[:, :, None], (n, K, n_p)).ravel()
+        cols = np.broadcast_to(q_rows[:, None, None] + np.arange(n_p)[None, None, :],
+                               (n, K, n_p)).ravel()
+        return {"ll": ll, "fun": mapped, "n": n, "y": out_pos[:, :n_y],
+                "lam": out_pos[:, n_y:n_y + n_g], "nu": out_pos[:, n_y + n_g:],
+                "q": q_rows[:, None] + np.arange(n_p)[None, :], "rows": rows, "cols": cols,
+                "K": K}
+
+    def _ift(self, grp: dict, w: np.ndarray, qvec: np.ndarray, opts: ImplicitOptions
+             ) -> np.ndarray:
+        """dY/dq per instance of a group, (n, K, n_p), by the IFT on the active sets."""
+        ll, n = grp["ll"], grp["n"]
+        n_y, n_g, n_h, n_p = ll.n_y, ll.n_g, ll.n_h, ll.n_p
+        Y, Lam, Nu = w[grp["y"]], w[grp["lam"]], w[grp["nu"]]
+        Q = qvec[grp["q"]]
+        H, Jg, Jh, Lq, gq, hq = (np.array(o) for o in grp["fun"](Y.T, Q.T, Lam.T, Nu.T))
+        H = H.reshape(n_y, n, n_y).transpose(1, 0, 2)
+        Jg = Jg.reshape(n_g, n, n_y).transpose(1, 0, 2)
+        Jh = Jh.reshape(n_h, n, n_y).transpose(1, 0, 2)
+        Lq = Lq.reshape(n_y, n, n_p).transpose(1, 0, 2)
+        gq = gq.reshape(n_g, n, n_p).transpose(1, 0, 2)
+        hq = hq.reshape(n_h, n, n_p).transpose(1, 0, 2)
+        scale = np.maximum(1.0, np.max(np.abs(Lam), axis=1, initial=0.0))
+        act = (Lam > opts.active_tol * scale[:, None]).astype(float)  # (n, n_g)
+        K = grp["K"]
+        M = np.zeros((n, K, K))
+        M[:, :n_y, :n_y] = H
+        M[:, :n_y, n_y:n_y + n_g] = np.swapaxes(Jg, 1, 2) * act[:, None, :]
+        M[:, :n_y, n_y + n_g:] = np.swapaxes(Jh, 1, 2)
+        M[:, n_y:n_y + n_g, :n_y] = Jg * act[:, :, None]
+        idx = np.arange(n_g)
+        M[:, n_y + idx, n_y + idx] = 1.0 - act
+        M[:, n_y + n_g:, :n_y] = Jh
+        rhs = -np.concatenate([Lq, gq * act[:, :, None], hq], axis=1)
+        try:
+            return np.linalg.solve(M, rhs)
+        except np.linalg.LinAlgError:
+            # a degenerate active set (dependent rows): the least-squares solution per instance
+            return np.stack([np.linalg.lstsq(M[i], rhs[i], rcond=None)[0] for i in range(n)])
+
+    def derivatives(self, w: np.ndarray, p: np.ndarray, opts: ImplicitOptions) -> dict:
+        """Objective, constraints and their reduced derivatives at a completed point w."""
+        f, grad, c, qvec, jdef, jq, jc, hf = self._derivs(w, p)
+        sh = self._shapes
+        J_def = sp.csc_matrix((jdef, sh["J_def"][0], sh["J_def"][1]), shape=sh["J_def"][2])
+        J_q = sp.csc_matrix((jq, sh["J_q"][0], sh["J_q"][1]), shape=sh["J_q"][2])
+        J_c = sp.csc_matrix((jc, sh["J_c"][0], sh["J_c"][1]), shape=sh["J_c"][2])
+        H_f = sp.csc_matrix((hf, sh["H_f"][0], sh["H_f"][1]), shape=sh["H_f"][2])
+        n_z = self._n_z
+        # P = dz/dw (partial): definitions' rows directly, lower levels' through S
+        s_rows, s_cols, s_vals = [], [], []
+        for grp in self._sens:
+            S = self._ift(grp, w, qvec, opts)
+            s_rows.append(grp["rows"])
+            s_cols.append(grp["cols"])
+            s_vals.append(S.ravel())
+        parts = []
+        if self._def_z.size:
+            parts.append(sp.csr_matrix((np.ones(self._def_z.size),
+                                        (self._def_z, np.arange(self._def_z.size))),
+                                       shape=(n_z, self._def_z.size)) @ J_def.tocsr())
+        if s_rows:
+            S_all = sp.csr_matrix((np.concatenate(s_vals), (np.concatenate(s_rows),
+                                                            np.concatenate(s_cols))),
+                                  shape=(n_z, J_q.shape[0]))
+            parts.append(S_all @ J_q.tocsr())
+        Pm = sum(parts[1:], parts[0]) if parts else sp.csr_matrix((0, self.n_w))
+        Pc = Pm.tocsc()
+        E = Pc[:, self.z_pos]
+        B = Pc[:, self.u_pos]
+        W = np.zeros((self.n_w, self.n_u))
+        W[self.u_pos, np.arange(self.n_u)] = 1.0
+        if n_z:
+            Lmat = (sp.identity(n_z, format="csr") - E.tocsr()).tocsr()
+            W[self.z_pos] = spla.spsolve_triangular(Lmat, B.toarray(), lower=True,
+                                                    unit_diagonal=True)
+        hv = self._hess_vars
+        Wh = W[hv]
+        Hs = H_f[hv][:, hv].toarray()
+        return {"f": float(f[0]), "c": c.copy(), "grad": W.T @ grad,
+                "H": Wh.T @ Hs @ Wh, "Hw": Hs, "J": J_c @ W if self.n_c else
+                np.zeros((0, self.n_u))}
+
+    def _build_kkt_residual(self, w: ca.SX, P: ca.SX) -> BufferedFunction:
+        """max over instances of the lower levels' KKT residual at w."""
+        parts = []
+        for h in self.problem.lower_levels:
+            parts.append(self.problem.kkt(h.lower_level).residual(h.y, h.parameters, h.lam,
+                                                                  h.nu))
+        e = ca.mmax(ca.vertcat(*parts)) if parts else ca.SX(0.0)
+        return BufferedFunction(ca.Function(casadi_name(self.problem.name, "implicit_kkt"),
+                                            [w, P], [e]))
+
+    # --- solve --------------------------------------------------------------------------------
+    def _violation(self, c: np.ndarray) -> np.ndarray:
+        return np.maximum(self.lbc - c, 0.0) + np.maximum(c - self.ubc, 0.0)
+
+    def _convex(self, Hs: np.ndarray) -> bool:
+        if self._hess_const and self._hess_ok is not None:
+            return self._hess_ok
+        if not Hs.size:
+            ok = True
+        else:
+            B = 0.5 * (Hs + Hs.T)
+            ev = np.linalg.eigvalsh(B)
+            ok = bool(ev[0] >= -1e-9 * max(1.0, float(np.max(np.abs(ev)))))
+        if self._hess_const:
+            self._hess_ok = ok
+        return ok
+
+    def _qp(self, d: dict, u: np.ndarray, opts: ImplicitOptions):
+        n = self.n_u
+        H = d["H"] + opts.regularization * np.eye(n)
+        H = 0.5 * (H + H.T)
+        J, c = d["J"], d["c"]
+        qp = piqp.DenseSolver()
+        qp.settings.verbose = False
+        qp.settings.eps_abs = opts.qp_tol
+        qp.settings.eps_rel = 0.0
+        Aeq = J[self.eq] if self.eq.size else None
+        beq = (self.lbc[self.eq] - c[self.eq]) if self.eq.size else None
+        G = J[self.ineq] if self.ineq.size else None
+        hl = (self.lbc[self.ineq] - c[self.ineq]) if self.ineq.size else None
+        hu = (self.ubc[self.ineq] - c[self.ineq]) if self.ineq.size else None
+        qp.setup(H, d["grad"], Aeq, beq, G, hl, hu, self.lbu - u, self.ubu - u)
+        status = qp.solve()
+        r = qp.result
+        lam = np.zeros(self.n_c)
+        if self.eq.size:
+            lam[self.eq] = r.y
+        if self.ineq.size:
+            lam[self.ineq] = r.z_u - r.z_l
+        return (str(status).endswith("SOLVED"), np.array(r.x), lam, np.array(r.z_bu - r.z_bl),
+                int(r.info.iter))
+
+    def _dual_residual(self, d: dict, lam: np.ndarray, lam_x: np.ndarray) -> float:
+        r = d["grad"] + (d["J"].T @ lam if self.n_c else 0.0) + lam_x
+        n = lam.size + lam_x.size
+        s_d = max(1.0, (float(np.sum(np.abs(lam))) + float(np.sum(np.abs(lam_x))))
+                  / max(n, 1) / 100.0)
+        return float(np.max(np.abs(r), initial=0.0)) / s_d
+
+    def solve(self, parameter_values: object = None, w0: np.ndarray | dict | None = None, *,
+              warm: Any = None, options: ImplicitOptions | None = None,
+              deadline: float | None = None):
+        """Reduced SQP iterations at `parameter_values` (default: the declared values) from the
+        free variables of `w0` (a decision vector, or a dict for `initial_guess`), of `warm`'s
+        answer (a `BilevelResult`), or of the declared initial guess; everything else of w0 is
+        recomputed by the forward pass. Returns a `BilevelResult` (read it by expression);
+        ``mpcc_result.stats`` holds the iterations, residuals and the time split."""
+        from .bilevel_solver import BilevelResult, certify_point, lower_level_arguments
+        from .mpcc_solver import MPCCResult
+
+        prob = self.problem
+        opts = options or self.options
+        if not isinstance(opts, ImplicitOptions):
+            raise OptionError(f"{prob.name}: options must be ImplicitOptions, got "
+                              f"{type(opts).__name__}")
+        t0 = time.perf_counter()
+        p = prob.p0 if parameter_values is None else finite_vector(
+            parameter_values, self.n_p, f"{prob.name}: parameter_values")
+        p = np.asarray(p, dtype=float).ravel()
+        if warm is not None and w0 is not None:
+            raise OptionError(f"{prob.name}: give w0 or warm, not both")
+        if warm is not None:
+            w0 = np.asarray(warm.w, dtype=float)
+        if isinstance(w0, dict):
+            w0 = prob.initial_guess(w0)
+        w0 = prob.initial_guess() if w0 is None else finite_vector(w0, self.n_w,
+                                                                   f"{prob.name}: w0")
+        u = np.clip(np.asarray(w0, dtype=float)[self.u_pos], self.lbu, self.ubu)
+        times = {"forward_s": 0.0, "lower_level_s": 0.0, "derivatives_s": 0.0, "qp_s": 0.0}
+
+        def complete(u):
+            t = time.perf_counter()
+            w, info = self.forward(u, p)
+            times["forward_s"] += time.perf_counter() - t
+            times["lower_level_s"] += info["lower_level_s"]
+            return w, info["converged"]
+
+        def derivs(w):
+            t = time.perf_counter()
+            d = self.derivatives(w, p, opts)
+            times["derivatives_s"] += time.perf_counter() - t
+            return d
+
+        w, ll_ok = complete(u)
+        d = derivs(w)
+        lam, lam_x = np.zeros(self.n_c), np.zeros(self.n_u)
+        r_p = max(float(np.max(self._violation(d["c"]), initial=0.0)), 0.0)
+        r_d = self._dual_residual(d, lam, lam_x)
+        status, it, backtracks, qp_it, mu = "max_iter", 0, 0, 0, 0.0
+        converged = False
+        history: list[dict[str, float]] = []
+        while it < opts.max_iter:
+            if deadline is not None and it and time.perf_counter() > deadline:
+                status = "deadline"
+                break
+            if not ll_ok:
+                status = "lower_level_failed"
+                break
+            if not self._convex(d["Hw"]):
+                status = "nonconvex"
+                break
+            t = time.perf_counter()
+            ok, step, lam_qp, lam_x_qp, n_qp = self._qp(d, u, opts)
+            times["qp_s"] += time.perf_counter() - t
+            qp_it += n_qp
+            it += 1
+            if not ok or not np.all(np.isfinite(step)):
+                status = "qp_failed"
+                break
+            alpha = 1.0
+            viol = float(np.sum(self._violation(d["c"])))
+            if opts.line_search:
+                mu = max(mu, 1.1 * float(np.max(np.abs(lam_qp), initial=0.0)))
+                phi = d["f"] + mu * viol
+                slope = float(d["grad"] @ step) - mu * viol
+                accepted = False
+                for _ in range(int(opts.max_backtracks) + 1):
+                    u_t = np.clip(u + alpha * step, self.lbu, self.ubu)
+                    w_t, ok_t = complete(u_t)
+                    f_t, c_t = (a.copy() for a in self._values(w_t, p))
+                    phi_t = float(f_t[0]) + mu * float(np.sum(self._violation(c_t)))
+                    if ok_t and np.isfinite(phi_t) and (
+                            phi_t <= phi + opts.armijo * alpha * min(slope, 0.0)):
+                        accepted = True
+                        break
+                    alpha *= 0.5
+                    backtracks += 1
+                if not accepted:
+                    status = "line_search_failed"
+                    break
+                u, w, ll_ok = u_t, w_t, ok_t
+            else:
+                u = np.clip(u + step, self.lbu, self.ubu)
+                w, ll_ok = complete(u)
+            lam = (1 - alpha) * lam + alpha * lam_qp
+            lam_x = (1 - alpha) * lam_x + alpha * lam_x_qp
+            d = derivs(w)
+            r_p = float(np.max(self._violation(d["c"]), initial=0.0))
+            r_d = self._dual_residual(d, lam, lam_x)
+            history.append({"alpha": alpha, "primal_residual": r_p, "dual_residual": r_d,
+                            "objective": d["f"]})
+            if ll_ok and r_p <= opts.tol and r_d <= opts.dual_tol:
+                converged, status = True, "converged"
+                break
+        a = self.mpcc.assess(w, p)
+        total = time.perf_counter() - t0
+        stats = {"iterations": it, "converged": converged, "status": status,
+                 "primal_residual": r_p, "dual_residual": r_d, "backtracks": backtracks,
+                 "qp_iterations": qp_it, "lower_levels_solved": bool(ll_ok),
+                 "lower_level_kkt": float(self._kkt_residual(w, p)[0][0]), **times,
+                 "total_s": total, "history": history}
+        stats["overhead_s"] = max(0.0, total - times["forward_s"] - times["derivatives_s"]
+                                  - times["qp_s"])
+        res = MPCCResult(w=w, objective=a.objective, status="solved" if converged else
+                         "not_converged", success=converged, iterations=it, wall_time_s=total,
+                         complementarity_residual=a.complementarity,
+                         constraint_violation=a.violation, strategy="implicit", nlp="implicit",
+                         x=u.copy(), lam_x=lam_x, lam_g=lam, nlp_status=status, stats=stats)
+        if self.certify and self._ll_args is None:
+            self._ll_args = lower_level_arguments(prob)
+        cert = certify_point(prob, w, p, res, ll_args=self._ll_args) if self.certify else None
+        return BilevelResult(prob, res, p, cert)
