@@ -41,19 +41,20 @@ still reports the full MPCC's residuals and, with ``certify=True``, the independ
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable
+from pathlib import Path
 from dataclasses import dataclass, fields
 from typing import Any
 
 import casadi as ca
 import numpy as np
 import piqp
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .errors import DeclarationError, OptionError
 from .fast_eval import BufferedFunction
+from .kernels import _group_by_function, _kernel_derivatives, _selection, compile_functions
 from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC
 from .problem import BilevelProblem
@@ -209,13 +210,16 @@ class ImplicitSolver:
             `BilevelSolver` does.
         mpcc: the problem's MPCC (`problem.to_mpcc()`), if already built: the results report
             its residuals at the completed point.
+        compile_kernels, kernel_cache: compile each kernel's Jacobian to C with gcc (cached on
+            disk), as `build_nlp_solver` does; without, CasADi's virtual machine evaluates it.
 
     Raises DeclarationError when a definition or lower level uses something declared after it
     (or itself), since the forward pass runs in declaration order.
     """
 
     def __init__(self, problem: BilevelProblem, options: ImplicitOptions | None = None, *,
-                 certify: bool = True, mpcc: MPCC | None = None) -> None:
+                 certify: bool = True, mpcc: MPCC | None = None, compile_kernels: bool = False,
+                 kernel_cache: str | Path | None = None) -> None:
         t0 = time.perf_counter()
         if not isinstance(problem, BilevelProblem):
             raise DeclarationError(f"ImplicitSolver expects a BilevelProblem, got "
@@ -226,6 +230,8 @@ class ImplicitSolver:
             raise OptionError(f"{prob.name}: options must be ImplicitOptions, got "
                               f"{type(self.options).__name__}")
         self.certify = certify
+        self._compile = bool(compile_kernels)
+        self._kernel_cache = None if kernel_cache is None else Path(kernel_cache)
         self.mpcc = mpcc if mpcc is not None else prob.to_mpcc()
         w, P = prob.decision_vector(), prob.p
         self.n_w, n_x = int(w.numel()), int(prob.x.numel())
@@ -393,10 +399,25 @@ class ImplicitSolver:
 
     # --- derivatives --------------------------------------------------------------------------
     def _build_derivatives(self, w: ca.SX, P: ca.SX, lbx: np.ndarray, ubx: np.ndarray) -> None:
+        """The chain rule as a graph, built once. Nodes: the free variables u, then per step
+        (declaration order) a definition's entries, or a lower level's parameters q followed
+        by its outputs (y, lam, nu), then the reduced constraints c and the objective f. An
+        edge j -> i carries d node_i / d node_j: a partial Jacobian entry of a definition, of
+        q or of c (CasADi, structural nonzeros), of f (its gradient), or an entry of the IFT
+        sensitivity dY/dq. Nodes are topologically ordered, so the total derivatives d node /
+        du follow by one sweep over levels (nodes whose sources all lie in earlier levels),
+        vectorised per level. Nodes that reach neither c, f nor the objective's curvature
+        are dropped (e.g. multipliers nobody uses)."""
         prob = self.problem
         defs = [s for s in self.steps if s.kind == "define"]
         lls = [s for s in self.steps if s.kind == "lower_level"]
-        e_def = ca.vertcat(*[s.expression for s in defs]) if defs else ca.SX(0, 1)
+        # kernel outputs are differentiated per kernel (one Jacobian function mapped over its
+        # argument columns, compiled to C with compile_kernels), the other definitions by
+        # CasADi's flat Jacobian
+        kernels = [prob.definitions[s.index].kernel for s in defs
+                   if prob.definitions[s.index].kernel is not None]
+        plain = [s for s in defs if prob.definitions[s.index].kernel is None]
+        e_def = ca.vertcat(*[s.expression for s in plain]) if plain else ca.SX(0, 1)
         e_q = ca.vertcat(*[s.expression for s in lls]) if lls else ca.SX(0, 1)
         # the constraints of the reduced problem: every block that is not a definition, and
         # the bounds of defined variables as rows
@@ -420,48 +441,157 @@ class ImplicitSolver:
         self.eq = np.flatnonzero(self.lbc == self.ubc)
         self.ineq = np.flatnonzero(self.lbc != self.ubc)
         f = prob._objective
-        H_f, grad_f = ca.hessian(f, w)
-        J_def, J_q, J_c = (ca.jacobian(e, w) for e in (e_def, e_q, c))
-        self._shapes = {name: _csc(M.sparsity()) for name, M in
-                        (("J_def", J_def), ("J_q", J_q), ("J_c", J_c), ("H_f", H_f))}
-        nz = [ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1))
-              for M in (J_def, J_q, J_c, H_f)]
+        H_f = ca.hessian(f, w)[0]
+        J_f = ca.jacobian(f, w)
+        mats = {"J_def": ca.jacobian(e_def, w), "J_q": ca.jacobian(e_q, w),
+                "J_c": ca.jacobian(c, w), "J_f": J_f, "H_f": H_f}
+        shapes = {k: _csc(M.sparsity()) for k, M in mats.items()}
+        nz = [ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1)) for M in mats.values()]
         self._derivs = BufferedFunction(ca.Function(
             casadi_name(prob.name, "implicit_derivatives"), [w, P],
-            [f, ca.densify(grad_f), ca.densify(c), ca.densify(e_q), *nz]))
+            [f, ca.densify(c), ca.densify(e_q), *nz]))
         self._values = BufferedFunction(ca.Function(
             casadi_name(prob.name, "implicit_merit"), [w, P], [f, ca.densify(c)]))
         # the objective's curvature, on the entries of w it touches (Gauss-Newton needs it
         # positive semidefinite there)
         self._hess_vars = np.unique(np.array(H_f.sparsity().row(), dtype=int))
-        self._hess_const = not bool(ca.depends_on(ca.vec(H_f), ca.vertcat(w, P))) \
-            if H_f.nnz() else True
+        r_h, ci_h, _ = shapes["H_f"]
+        local = np.full(self.n_w, -1)
+        local[self._hess_vars] = np.arange(self._hess_vars.size)
+        self._hess_rc = (local[r_h], local[np.repeat(np.arange(self.n_w), np.diff(ci_h))])
+        self._hess_const = (not bool(ca.depends_on(ca.vec(H_f), ca.vertcat(w, P)))
+                            if H_f.nnz() else True)
         self._hess_ok: bool | None = None
-        # z: every eliminated entry, in step (declaration) order; rows of P = dz/dw
-        self.z_pos = np.concatenate([s.outputs for s in self.steps]) if self.steps \
-            else np.zeros(0, int)
-        n_z = self.z_pos.size
-        # positions of each step's rows in z order
-        z_of_w = np.full(self.n_w, -1)
-        z_of_w[self.z_pos] = np.arange(n_z)
-        self._z_of_w = z_of_w
-        self._def_z = z_of_w[d_pos] if defs else np.zeros(0, int)
-        # per lower-level group (over all rounds): the sensitivity function, mapped
-        self._sens = []
-        q_off = 0
+        # --- nodes
+        n_u = self.n_u
+        node_of_w = np.full(self.n_w, -1)
+        node_of_w[self.u_pos] = np.arange(n_u)
+        n_nodes = n_u
+        def_nodes = np.zeros(int(e_def.numel()), int)
+        q_nodes = np.zeros(int(e_q.numel()), int)
+        r_def = r_q = 0
         q_start = {}
-        for s in lls:
-            q_start[id(s)] = q_off
-            q_off += int(s.expression.numel())
+        for s in self.steps:
+            m = s.outputs.size
+            if s.kind == "define":
+                node_of_w[s.outputs] = np.arange(n_nodes, n_nodes + m)
+                if prob.definitions[s.index].kernel is None:
+                    def_nodes[r_def:r_def + m] = node_of_w[s.outputs]
+                    r_def += m
+                n_nodes += m
+            else:
+                n_p = int(s.expression.numel())
+                q_start[id(s)] = r_q
+                q_nodes[r_q:r_q + n_p] = np.arange(n_nodes, n_nodes + n_p)
+                r_q += n_p
+                n_nodes += n_p
+                node_of_w[s.outputs] = np.arange(n_nodes, n_nodes + m)
+                n_nodes += m
+        c_nodes = np.arange(n_nodes, n_nodes + self.n_c)
+        f_node = n_nodes + self.n_c
+        n_nodes = f_node + 1
+        # --- edges: (target, source, index into the value vector)
+        tgt, src, val = [], [], []
+        offset = 0
+
+        def add_matrix(key, row_nodes):
+            nonlocal offset
+            r, ci, _ = shapes[key]
+            col = np.repeat(np.arange(self.n_w), np.diff(ci))
+            tgt.append(row_nodes[r])
+            src.append(node_of_w[col])
+            val.append(offset + np.arange(r.size))
+            offset += r.size
+
+        add_matrix("J_def", def_nodes)
+        add_matrix("J_q", q_nodes)
+        add_matrix("J_c", c_nodes)
+        add_matrix("J_f", np.array([f_node]))
+        # kernels: d z_k / d w = d fun / d a (a_k) * coef on the argument's variable
+        self._kernel_groups = []
+        for group in _group_by_function(kernels):
+            fun = group[0].fun
+            n_a, n_o = group[0].n_a, group[0].n_o
+            outs = np.concatenate([kb.outputs for kb in group])
+            args = ca.vec(ca.horzcat(*[kb.arguments for kb in group]))
+            m = int(args.numel()) // n_a
+            var, coef, const = _selection(args, w, P, group[0].name)
+            tag = (f"implicit_{fun.name()}_"
+                   f"{hashlib.sha256(fun.serialize().encode()).hexdigest()[:10]}")
+            jac = _kernel_derivatives(fun, tag).jac
+            if self._compile:
+                jac = compile_functions([jac], tag, self._kernel_cache)[0]
+            k_e = np.arange(n_a * m)  # entry e of instance k at k n_a + e
+            k_of = k_e // n_a
+            pairs = np.flatnonzero(var >= 0)
+            o = np.arange(n_o)
+            # value index (k n_a + e) n_o + o of the mapped Jacobian's flat output
+            vi = (pairs[:, None] * n_o + o[None, :]).ravel()
+            tgt.append(node_of_w[outs[(k_of[pairs][:, None] * n_o + o[None, :]).ravel()]])
+            src.append(np.repeat(node_of_w[var[pairs]], n_o))
+            val.append(offset + vi)
+            self._kernel_groups.append({
+                "jac": BufferedFunction(jac.map(m)), "var": var, "coef": coef,
+                "const": BufferedFunction(const), "scale": np.repeat(coef, n_o),
+                "used": var >= 0})
+            offset += n_a * m * n_o
+        # per lower-level group (all its instances, over all rounds): the IFT function
+        self._sens = []
         by_ll: dict[int, list[_Step]] = {}
         for s in lls:
             by_ll.setdefault(id(prob.lower_levels[s.index].lower_level), []).append(s)
         for ss in by_ll.values():
             ll = prob.lower_levels[ss[0].index].lower_level
-            self._sens.append(self._sensitivity_group(ll, ss, q_start))
-        self._n_z = n_z
+            grp = self._sensitivity_group(ll, ss, q_start)
+            n, K, n_p = grp["n"], grp["K"], ll.n_p
+            out_nodes = node_of_w[grp["out"]]  # (n, K)
+            qn = q_nodes[grp["q"]]  # (n, n_p)
+            tgt.append(np.broadcast_to(out_nodes[:, :, None], (n, K, n_p)).ravel())
+            src.append(np.broadcast_to(qn[:, None, :], (n, K, n_p)).ravel())
+            val.append(offset + np.arange(n * K * n_p))
+            offset += n * K * n_p
+            self._sens.append(grp)
+        tgt, src, val = (np.concatenate(a) if a else np.zeros(0, int) for a in (tgt, src, val))
+        # keep what reaches c, f or the curvature (backwards from those nodes)
+        needed = np.zeros(n_nodes, bool)
+        needed[c_nodes] = True
+        needed[f_node] = True
+        needed[node_of_w[self._hess_vars]] = True
+        order = np.argsort(-tgt, kind="stable")  # targets from the last node down
+        t_s, s_s = tgt[order], src[order]
+        for i in range(t_s.size):  # nodes are topologically ordered: one backward pass
+            if needed[t_s[i]]:
+                needed[s_s[i]] = True
+        keep = needed[tgt] & (src >= 0)
+        tgt, src, val = tgt[keep], src[keep], val[keep]
+        # levels (u: 0), and the edges sorted by (level, target)
+        level = np.zeros(n_nodes, int)
+        order = np.argsort(tgt, kind="stable")
+        for i in order:
+            level[tgt[i]] = max(level[tgt[i]], level[src[i]] + 1)
+        # the final nodes (c, f) are read, never propagated into: handle them in the last
+        # sweep with the direct u-terms, so that the sweep runs over the chain only
+        final = tgt >= c_nodes[0] if self.n_c else tgt == f_node
+        chain = ~final
+        self._n_nodes, self._n_values = n_nodes, offset
+        self._node_of_w, self._c_nodes, self._f_node = node_of_w, c_nodes, f_node
+        key = np.lexsort((tgt[chain], level[tgt[chain]]))
+        ct, cs, cv = tgt[chain][key], src[chain][key], val[chain][key]
+        self._levels = []
+        lv = level[ct]
+        for L in np.unique(lv):
+            sel = np.flatnonzero(lv == L)
+            t_L = ct[sel]
+            starts = np.flatnonzero(np.r_[True, t_L[1:] != t_L[:-1]])
+            self._levels.append((cs[sel], cv[sel], t_L[starts], starts))
+        # the final rows: J~ = sum over sources of partial * d source / du
+        ft, fs, fv = tgt[final], src[final], val[final]
+        self._final = (ft, fs, fv)
+        self._chain_nodes = int(np.count_nonzero(needed))
 
     def _sensitivity_group(self, ll: ConvexLowerLevel, ss: list[_Step], q_start: dict) -> dict:
+        """The IFT data of the instances `ss` of `ll`: one mapped CasADi function for the KKT
+        blocks at every instance, their positions in w and their rows of the stacked q."""
         y, q = ll.y, ll.p
         lam, nu = ca.SX.sym("lam", ll.n_g), ca.SX.sym("nu", ll.n_h)
         L = ll.f + (ca.dot(lam, ll.g) if ll.n_g else 0) + (ca.dot(nu, ll.h) if ll.n_h else 0)
@@ -471,20 +601,13 @@ class ImplicitSolver:
         fun = ca.Function(casadi_name(ll.name, "ift"), [y, q, lam, nu],
                           [ca.densify(o) for o in outs])
         n = len(ss)
-        mapped = fun.map(n)
-        n_y, n_g, n_h, n_p = ll.n_y, ll.n_g, ll.n_h, ll.n_p
+        n_y, n_g = ll.n_y, ll.n_g
         out_pos = np.array([s.outputs for s in ss])  # (n, n_y + n_g + n_h)
-        K = n_y + n_g + n_h
         q_rows = np.array([q_start[id(s)] for s in ss])
-        z_rows = self._z_of_w[out_pos]  # (n, K)
-        # COO pattern of the block-diagonal S (z rows x q rows)
-        rows = np.broadcast_to(z_rows[:, :, None], (n, K, n_p)).ravel()
-        cols = np.broadcast_to(q_rows[:, None, None] + np.arange(n_p)[None, None, :],
-                               (n, K, n_p)).ravel()
-        return {"ll": ll, "fun": mapped, "n": n, "y": out_pos[:, :n_y],
-                "lam": out_pos[:, n_y:n_y + n_g], "nu": out_pos[:, n_y + n_g:],
-                "q": q_rows[:, None] + np.arange(n_p)[None, :], "rows": rows, "cols": cols,
-                "K": K}
+        return {"ll": ll, "fun": BufferedFunction(fun.map(n)), "n": n, "out": out_pos,
+                "y": out_pos[:, :n_y], "lam": out_pos[:, n_y:n_y + n_g],
+                "nu": out_pos[:, n_y + n_g:], "q": q_rows[:, None] + np.arange(ll.n_p)[None, :],
+                "K": int(out_pos.shape[1])}
 
     def _ift(self, grp: dict, w: np.ndarray, qvec: np.ndarray, opts: ImplicitOptions
              ) -> np.ndarray:
@@ -493,13 +616,14 @@ class ImplicitSolver:
         n_y, n_g, n_h, n_p = ll.n_y, ll.n_g, ll.n_h, ll.n_p
         Y, Lam, Nu = w[grp["y"]], w[grp["lam"]], w[grp["nu"]]
         Q = qvec[grp["q"]]
-        H, Jg, Jh, Lq, gq, hq = (np.array(o) for o in grp["fun"](Y.T, Q.T, Lam.T, Nu.T))
-        H = H.reshape(n_y, n, n_y).transpose(1, 0, 2)
-        Jg = Jg.reshape(n_g, n, n_y).transpose(1, 0, 2)
-        Jh = Jh.reshape(n_h, n, n_y).transpose(1, 0, 2)
-        Lq = Lq.reshape(n_y, n, n_p).transpose(1, 0, 2)
-        gq = gq.reshape(n_g, n, n_p).transpose(1, 0, 2)
-        hq = hq.reshape(n_h, n, n_p).transpose(1, 0, 2)
+        # the mapped function takes the instances as columns (CCS: column-major flat)
+        H, Jg, Jh, Lq, gq, hq = grp["fun"](Y.ravel(), Q.ravel(), Lam.ravel(), Nu.ravel())
+        H = H.reshape(n, n_y, n_y).transpose(0, 2, 1)
+        Jg = Jg.reshape(n, n_y, n_g).transpose(0, 2, 1)
+        Jh = Jh.reshape(n, n_y, n_h).transpose(0, 2, 1)
+        Lq = Lq.reshape(n, n_p, n_y).transpose(0, 2, 1)
+        gq = gq.reshape(n, n_p, n_g).transpose(0, 2, 1)
+        hq = hq.reshape(n, n_p, n_h).transpose(0, 2, 1)
         scale = np.maximum(1.0, np.max(np.abs(Lam), axis=1, initial=0.0))
         act = (Lam > opts.active_tol * scale[:, None]).astype(float)  # (n, n_g)
         K = grp["K"]
@@ -519,47 +643,34 @@ class ImplicitSolver:
             return np.stack([np.linalg.lstsq(M[i], rhs[i], rcond=None)[0] for i in range(n)])
 
     def derivatives(self, w: np.ndarray, p: np.ndarray, opts: ImplicitOptions) -> dict:
-        """Objective, constraints and their reduced derivatives at a completed point w."""
-        f, grad, c, qvec, jdef, jq, jc, hf = self._derivs(w, p)
-        sh = self._shapes
-        J_def = sp.csc_matrix((jdef, sh["J_def"][0], sh["J_def"][1]), shape=sh["J_def"][2])
-        J_q = sp.csc_matrix((jq, sh["J_q"][0], sh["J_q"][1]), shape=sh["J_q"][2])
-        J_c = sp.csc_matrix((jc, sh["J_c"][0], sh["J_c"][1]), shape=sh["J_c"][2])
-        H_f = sp.csc_matrix((hf, sh["H_f"][0], sh["H_f"][1]), shape=sh["H_f"][2])
-        n_z = self._n_z
-        # P = dz/dw (partial): definitions' rows directly, lower levels' through S
-        s_rows, s_cols, s_vals = [], [], []
+        """Objective, constraints and their reduced derivatives at a completed point w:
+        ``grad`` (n_u), ``J`` (n_c, n_u), the Gauss-Newton Hessian ``H`` = W_h^T H_f W_h with
+        W_h the total derivatives of the entries of w the objective curves (``Hw``: H_f
+        there)."""
+        f, c, qvec, jdef, jq, jc, jf, hf = self._derivs(w, p)
+        parts = [jdef, jq, jc, jf]
+        for kg in self._kernel_groups:
+            a = kg["const"](p)[0] + np.where(kg["used"], kg["coef"] * w[np.maximum(kg["var"],
+                                                                                   0)], 0.0)
+            parts.append(kg["jac"](a)[0] * kg["scale"])
         for grp in self._sens:
-            S = self._ift(grp, w, qvec, opts)
-            s_rows.append(grp["rows"])
-            s_cols.append(grp["cols"])
-            s_vals.append(S.ravel())
-        parts = []
-        if self._def_z.size:
-            parts.append(sp.csr_matrix((np.ones(self._def_z.size),
-                                        (self._def_z, np.arange(self._def_z.size))),
-                                       shape=(n_z, self._def_z.size)) @ J_def.tocsr())
-        if s_rows:
-            S_all = sp.csr_matrix((np.concatenate(s_vals), (np.concatenate(s_rows),
-                                                            np.concatenate(s_cols))),
-                                  shape=(n_z, J_q.shape[0]))
-            parts.append(S_all @ J_q.tocsr())
-        Pm = sum(parts[1:], parts[0]) if parts else sp.csr_matrix((0, self.n_w))
-        Pc = Pm.tocsc()
-        E = Pc[:, self.z_pos]
-        B = Pc[:, self.u_pos]
-        W = np.zeros((self.n_w, self.n_u))
-        W[self.u_pos, np.arange(self.n_u)] = 1.0
-        if n_z:
-            Lmat = (sp.identity(n_z, format="csr") - E.tocsr()).tocsr()
-            W[self.z_pos] = spla.spsolve_triangular(Lmat, B.toarray(), lower=True,
-                                                    unit_diagonal=True)
+            parts.append(self._ift(grp, w, qvec, opts).ravel())
+        values = np.concatenate(parts)
+        n_u = self.n_u
+        Z = np.zeros((self._n_nodes, n_u))
+        Z[np.arange(n_u), np.arange(n_u)] = 1.0
+        for src, vi, targets, starts in self._levels:
+            Z[targets] = np.add.reduceat(values[vi, None] * Z[src], starts, axis=0)
+        ft, fs, fv = self._final
+        F = np.zeros((self._n_nodes - self._c_nodes[0] if self.n_c else 1, n_u))
+        base = self._c_nodes[0] if self.n_c else self._f_node
+        np.add.at(F, ft - base, values[fv, None] * Z[fs])
         hv = self._hess_vars
-        Wh = W[hv]
-        Hs = H_f[hv][:, hv].toarray()
-        return {"f": float(f[0]), "c": c.copy(), "grad": W.T @ grad,
-                "H": Wh.T @ Hs @ Wh, "Hw": Hs, "J": J_c @ W if self.n_c else
-                np.zeros((0, self.n_u))}
+        Wh = Z[self._node_of_w[hv]]
+        Hs = np.zeros((hv.size, hv.size))
+        Hs[self._hess_rc] = hf
+        return {"f": float(f[0]), "c": c.copy(), "grad": F[-1].copy(), "H": Wh.T @ Hs @ Wh,
+                "Hw": Hs, "J": F[:-1].copy()}
 
     def _build_kkt_residual(self, w: ca.SX, P: ca.SX) -> BufferedFunction:
         """max over instances of the lower levels' KKT residual at w."""

@@ -80,6 +80,7 @@ class Definition:
     expression: ca.SX
     positions: np.ndarray  # in the decision vector w (all < n_x)
     block: int  # index of the constraint block holding the rows variables - expression
+    kernel: KernelRows | None = None  # the kernel whose outputs these are (`kernel`)
 
 
 class BilevelProblem:
@@ -349,7 +350,7 @@ class BilevelProblem:
         # strategy evaluates them forward
         self._add_definition(Definition(name, z, ca.vertcat(*[fun(a) for a in cols]),
                                         np.arange(out, out + n_o * len(cols)),
-                                        len(self._cons) - 1))
+                                        len(self._cons) - 1, self._kernels[-1]))
         return [z[k * n_o:(k + 1) * n_o] for k in range(len(cols))]
 
     def add_lower_level(

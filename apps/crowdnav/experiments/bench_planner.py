@@ -87,8 +87,12 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     rt = [r.info.get("realtime_stats") or {} for r in results]
     rt = [s for s in rt if s.get("iterations")]
     if rt:
+        # the real-time iterations split evaluations / QP / rest; the implicit strategy's
+        # split forward passes (of which lower-level solves) / derivatives / QP / rest
+        keys = [k for k in ("eval_s", "forward_s", "lower_level_s", "derivatives_s", "qp_s",
+                            "overhead_s") if all(k in s for s in rt)]
         per_it = {k: float(np.median([s[k] / s["iterations"] for s in rt]) * 1e3)
-                  for k in ("eval_s", "qp_s", "overhead_s")}
+                  for k in keys}
         out["realtime"] = {
             "calls": len(rt),
             "converged_fraction": float(np.mean([s["converged"] for s in rt])),

@@ -132,7 +132,34 @@ def orca_rows_lower_level(
         inequalities=rows,
         name=name,
         inequality_names=names,
+        numeric=_RowsNumeric(k, s, float(slack_penalty)),
     )
+
+
+class _RowsNumeric:
+    """The numeric solver of the "orca_rows" model for `bilevel.ImplicitSolver`: parameter rows
+    ``[v_pref, (n, rho) per row, v_max]`` -> ``(y, lam, nu, converged)`` by the compiled
+    relaxed-ORCA solver (`solve_relaxed_rows`), multipliers in the model's inequality order
+    (rows, speed, slack)."""
+
+    def __init__(self, n_agent: int, n_segment: int, slack_penalty: float):
+        self.k, self.s, self.M = n_agent, n_segment, slack_penalty
+
+    def __call__(self, Q: np.ndarray):
+        from .relaxed import RelaxedRows, solve_relaxed_rows
+
+        n, L = Q.shape[0], self.k + self.s
+        rows = Q[:, 2:2 + 3 * L].reshape(n, L, 3)
+        agent = np.zeros((n, L), bool)
+        agent[:, :self.k] = True
+        sol = solve_relaxed_rows(RelaxedRows(np.ascontiguousarray(rows[:, :, 0:2]),
+                                             np.ascontiguousarray(rows[:, :, 2]), agent,
+                                             np.ones((n, L), bool)),
+                                 Q[:, 0:2], Q[:, -1], self.M)
+        Y = np.column_stack([sol.velocities, sol.slacks])
+        Lam = np.column_stack([sol.row_multipliers, sol.speed_multipliers,
+                               sol.slack_multipliers])
+        return Y, Lam, np.zeros((n, 0)), sol.converged
 
 
 @lru_cache(maxsize=32)

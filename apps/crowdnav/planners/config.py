@@ -13,7 +13,7 @@ HUMAN_PREF_RULES = ("arrive", "relax")
 BACKENDS = tuple(bl.NLP_BACKENDS)  # the library's lists: one home for each choice list
 STRATEGIES = tuple(bl.LOCAL_STRATEGIES)
 FORCE = (None, "failure", "timeout")
-SOLVE_MODES = ("mpcc", "active_set", "realtime")
+SOLVE_MODES = ("mpcc", "active_set", "realtime", "implicit")
 MISSING_PRIVILEGED = ("error", "estimate")
 
 
@@ -109,7 +109,11 @@ class PlannerConfig:
     scenes, N = 3 and 5, against "mpcc"). "mpcc": the penalty MPCC (``strategy``), the answer
     plain IPOPT gives on the same problem, then the branch solve if it fails. "active_set":
     IPOPT on the branch first (a branch-local answer, exact complementarity), then the penalty
-    MPCC. With ``fallback_solve`` the second solve runs when the first fails, before the
+    MPCC. "implicit" (opt-in): the library's reduced-space strategy (`bilevel.ImplicitSolver`:
+    the humans' relaxed ORCA solved numerically inside each iteration and differentiated on
+    its active sets, the states evaluated forward, a dense QP over the controls and clearance
+    slacks; ``realtime_iterations`` and ``realtime_dual_tol`` apply), IPOPT's branch solve when
+    it does not converge. With ``fallback_solve`` the second solve runs when the first fails, before the
     cascade falls back to the warm start."""
     fallback_solve: bool = _solver(True)
     realtime_iterations: int = _solver(8)

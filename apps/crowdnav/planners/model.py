@@ -186,8 +186,10 @@ class MPCModel:
             nxt = ca.vertcat(xs[-1] + dt * v * ca.cos(th), ys[-1] + dt * v * ca.sin(th), th)
             xt, vt = var.X_l[3 * t:3 * t + 3], var.V_l[2 * t:2 * t + 2]
             vel_expr = v * ca.vertcat(ca.cos(xt[2]), ca.sin(xt[2]))
-            prob.equal(xt - nxt, name=f"dynamics_t{t + 1}")
-            prob.equal(vt - vel_expr, name=f"robot_velocity_t{t + 1}")
+            # explicit definitions: for every solve but the implicit one exactly the equality
+            # rows xt - nxt = 0 and vt - vel_expr = 0 (same rows, same order)
+            prob.define(xt, nxt, name=f"dynamics_t{t + 1}")
+            prob.define(vt, vel_expr, name=f"robot_velocity_t{t + 1}")
             var.lifted_vars += [xt, vt]
             # (the fill uses the new heading, so one pass sets both)
             var.lifted_exprs += [nxt, v * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))]
@@ -247,7 +249,7 @@ class MPCModel:
             for j in range(No):
                 h = self.handles[j][t]
                 pj = var.P_l[2 * (No * t + j): 2 * (No * t + j) + 2]
-                prob.equal(pj - (pos[j][t] + dt * h.y[0:2]), name=f"human{j}_motion_t{t + 1}")
+                prob.define(pj, pos[j][t] + dt * h.y[0:2], name=f"human{j}_motion_t{t + 1}")
                 var.lifted_vars.append(pj)
                 var.lifted_exprs.append(pos[j][t] + dt * h.y[0:2])
                 pos[j].append(pj)

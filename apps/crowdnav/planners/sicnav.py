@@ -143,6 +143,9 @@ class SICNavPlanner:
         self._realtime_options = bl.RealTimeOptions(
             max_iter=config.realtime_iterations, tol=config.tol,
             dual_tol=config.realtime_dual_tol, rebranch_rounds=config.active_set_rounds)
+        self._implicit_options = bl.ImplicitOptions(
+            max_iter=config.realtime_iterations, tol=config.tol,
+            dual_tol=config.realtime_dual_tol)
         self.reset()
 
     def reset(self) -> None:
@@ -360,12 +363,13 @@ class SICNavPlanner:
         (it stops there, `MPCCNLP`); none starts past it."""
         cfg = self.config
         tries = {"mpcc": ["mpcc", "active_set"], "active_set": ["active_set", "mpcc"],
-                 "realtime": ["realtime", "active_set", "mpcc"]}[cfg.solve_mode]
+                 "realtime": ["realtime", "active_set", "mpcc"],
+                 "implicit": ["implicit", "active_set", "mpcc"]}[cfg.solve_mode]
         if not nlp.has_active_set_solve:  # e.g. side_slacks=False (the real-time iterations
             tries = [t for t in tries if t != "active_set"]  # add their side slacks themselves)
         if not cfg.fallback_solve:
             tries = tries[:1]
-        elif cfg.solve_mode == "realtime":
+        elif cfg.solve_mode in ("realtime", "implicit"):
             tries = tries[:2]  # the penalty MPCC only when there is no faster fallback
         if deadline is not None and not nlp.prepared:
             # the library builds some solvers on their first use (the real-time iterations'
@@ -382,7 +386,7 @@ class SICNavPlanner:
                                        math.inf, math.inf, 0.0)
                 break
             out = self._run(kind, nlp, p, w0, deadline)
-            if kind == "realtime":
+            if kind in ("realtime", "implicit"):
                 realtime_stats = out.stats or {}
             iters += out.iterations
             out.iterations = iters
@@ -396,6 +400,8 @@ class SICNavPlanner:
             return nlp.solve(p, w0, deadline)
         if kind == "realtime":
             return nlp.solve_realtime(p, w0, self._realtime_options, deadline)
+        if kind == "implicit":
+            return nlp.solve_implicit(p, w0, self._implicit_options, deadline)
         return nlp.solve_active_set(p, w0, self.config.active_set_rounds, deadline)
 
     def _brake_result(self, o: Observation, status: str, turn: float = 0.0) -> PlanResult:

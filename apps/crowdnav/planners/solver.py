@@ -169,6 +169,7 @@ class MPCCNLP:
         )
         self.nlp = self.solver.relaxed
         self.prepared = False  # every solve kind run once (`SICNavPlanner._solve`)
+        self.implicit: bl.ImplicitSolver | None = None  # built by the first implicit solve
         self.build_time_s = time.perf_counter() - t0
 
     # --- evaluation -------------------------------------------------------------------------
@@ -196,6 +197,22 @@ class MPCCNLP:
         r = self.solver.solve_realtime(p, w0, options=options, deadline=deadline)
         out = _outcome(r, w0)
         out.stats = r.stats
+        return out
+
+    def solve_implicit(self, p: np.ndarray, w0: np.ndarray, options: bl.ImplicitOptions,
+                       deadline: float | None = None) -> SolveOutcome:
+        """The implicit strategy from w0's controls and slacks (`bilevel.ImplicitSolver`,
+        built on first use): every iterate's human predictions are relaxed-ORCA argmins."""
+        if self.implicit is None:
+            cache = Path(self.cfg.cache_dir) if self.cfg.cache_dir else default_cache_dir()
+            self.implicit = bl.ImplicitSolver(self.model.problem, options, certify=False,
+                                              mpcc=self.mpcc, compile_kernels=self.cfg.compile,
+                                              kernel_cache=str(cache))
+        r = self.implicit.solve(p, w0, options=options, deadline=deadline).mpcc_result
+        ok = r.success and r.constraint_violation <= ACCEPT_VIOLATION
+        out = SolveOutcome(r.w, ok, r.nlp_status, r.iterations, r.objective,
+                           r.complementarity_residual, r.constraint_violation, r.wall_time_s)
+        out.stats = {k: v for k, v in r.stats.items() if k != "history"}
         return out
 
     def solve(self, p: np.ndarray, w0: np.ndarray, deadline: float | None = None
