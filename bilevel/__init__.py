@@ -11,9 +11,9 @@ previous solution shifts one stage as the next warm start (`BilevelSolver.shift`
 
 Modules: reformulations/ (reductions with apply / lift / invert and a `Chain`), backends
 (nlpsol / conic factories), homotopy (the relaxation walk), active_set (branch solves with
-re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), implicit (the reduced-space
-strategy: lower levels solved numerically and differentiated on their active sets, explicit
-definitions evaluated forward), stages (stage
+re-branching), realtime (Gauss-Newton SQP iterations on a branch, the MPC mode), implicit
+(the reduced-space strategy: lower levels solved numerically and differentiated on their
+active sets, explicit definitions evaluated forward), stages (stage
 maps and shifts), mpcc_solver (orchestration), bound_tightening / mip_backends /
 mixed_integer_solver (the global strategies), bilevel_solver (bilevel problems, certificates).
 Applications use only the names exported here.

@@ -113,8 +113,8 @@ class PlannerConfig:
     the humans' relaxed ORCA solved numerically inside each iteration and differentiated on
     its active sets, the states evaluated forward, a dense QP over the controls and clearance
     slacks; ``realtime_iterations`` and ``realtime_dual_tol`` apply), IPOPT's branch solve when
-    it does not converge. With ``fallback_solve`` the second solve runs when the first fails, before the
-    cascade falls back to the warm start."""
+    it does not converge. With ``fallback_solve`` the second solve runs when the first fails,
+    before the cascade falls back to the warm start."""
     fallback_solve: bool = _solver(True)
     realtime_iterations: int = _solver(8)
     """SQP iterations per call (and per re-branching round) at most in the real-time mode."""
