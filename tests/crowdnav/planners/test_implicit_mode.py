@@ -1,0 +1,66 @@
+"""SICNav's opt-in implicit mode (`solve_mode="implicit"`, `bilevel.ImplicitSolver`)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from crowdnav.experiments.bench_planner import run_episode
+from crowdnav.planners import make_planner
+from crowdnav.planners.warm_start import certify
+from crowdnav.sim.metrics import episode_metrics
+
+
+def _env(humans=3, scenario_set=None):
+    if scenario_set:
+        return gym.make("crowdnav/Doorway-v0", humans=humans, scenario_set=scenario_set)
+    return gym.make("crowdnav/Doorway-v0", humans=humans, split="test")
+
+
+def test_implicit_mode_answers_and_certifies():
+    """N = 3 doorway test scene 0: the implicit iterations answer most calls; each answer is
+    converged, feasible for the full MPCC and certified (its predictions are relaxed-ORCA
+    argmins by construction; the certificate re-solves them with RVO2's lines)."""
+    planner = make_planner("sicnav-p", solve_mode="implicit")
+    cfg = planner.config
+    results, _ = run_episode(planner, _env(), 0, 25)
+    by = [r.status.split(":")[0] for r in results if r.branch == "solver"]
+    assert by.count("implicit") >= 0.8 * len(results), by
+    for r in results:
+        st = r.info["realtime_stats"]
+        assert st and 1 <= st["iterations"] <= cfg.realtime_iterations
+        if r.status.startswith("implicit"):
+            assert st["converged"] and st["primal_residual"] <= cfg.tol
+            assert r.certified
+            b, p, _ = r.info["instance"]
+            assert certify(b.model, r.info["w"], p, r.info["scene"]) <= 1e-6
+
+
+def test_implicit_answers_match_the_default_mode_on_its_instances():
+    """On the instances of a default-mode episode (same warm starts), the implicit solve
+    reaches the default answer's objective: within 1e-4 relative (both stop at the planner's
+    dual tolerance 1e-4), or lower."""
+    planner = make_planner("sicnav-p")
+    results, _ = run_episode(planner, _env(), 0, 12)
+    cfg = planner.config
+    import bilevel as bl
+    opts = bl.ImplicitOptions(max_iter=cfg.realtime_iterations, tol=cfg.tol,
+                              dual_tol=cfg.realtime_dual_tol)
+    compared = 0
+    for r in results:
+        if r.branch != "solver" or "instance" not in r.info:
+            continue
+        b, p, w0 = r.info["instance"]
+        out = b.nlp.solve_implicit(p, w0, opts)
+        if out.success:
+            compared += 1
+            assert out.objective <= r.objective + 1e-4 * (1.0 + abs(r.objective))
+            assert out.objective >= r.objective - 1e-2 * (1.0 + abs(r.objective))
+    assert compared >= 0.8 * len(results)
+
+
+def test_implicit_mode_passes_the_blocked_doorway():
+    results, record = run_episode(make_planner("sicnav-p", solve_mode="implicit"),
+                                  _env(scenario_set="doorway-blocked"), 0, 70)
+    m = episode_metrics(record)
+    assert record.meta["terminated"] and m.success
+    assert m.collision_steps == 0
