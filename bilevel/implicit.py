@@ -584,9 +584,24 @@ class ImplicitSolver:
             t_L = ct[sel]
             starts = np.flatnonzero(np.r_[True, t_L[1:] != t_L[:-1]])
             self._levels.append((cs[sel], cv[sel], t_L[starts], starts))
-        # the final rows: J~ = sum over sources of partial * d source / du
+        # only the free variables that feed the chain get a column in the sweep (SICNav: the
+        # controls, not the clearance slacks, which enter c and f directly)
+        self._chain_u = np.unique(cs[cs < n_u]) if cs.size else np.zeros(0, int)
+        col = np.full(n_u, -1)
+        col[self._chain_u] = np.arange(self._chain_u.size)
+        self._chain_col = col
+        # the final rows: J~ = sum over sources of partial * d source / du; a source that is a
+        # free variable contributes its partial directly
         ft, fs, fv = tgt[final], src[final], val[final]
-        self._final = (ft, fs, fv)
+        base = c_nodes[0] if self.n_c else f_node
+        direct = fs < n_u
+        self._final_direct = (ft[direct] - base, fs[direct], fv[direct])
+        self._final_chain = (ft[~direct] - base, fs[~direct], fv[~direct])
+        # rows of dw/du for the entries of w the objective curves
+        hn = node_of_w[self._hess_vars]
+        self._hess_u = (np.flatnonzero(hn < n_u), hn[hn < n_u])
+        self._hess_chain = np.flatnonzero(hn >= n_u)
+        self._hess_nodes = hn
         self._chain_nodes = int(np.count_nonzero(needed))
 
     def _sensitivity_group(self, ll: ConvexLowerLevel, ss: list[_Step], q_start: dict) -> dict:
@@ -656,17 +671,25 @@ class ImplicitSolver:
         for grp in self._sens:
             parts.append(self._ift(grp, w, qvec, opts).ravel())
         values = np.concatenate(parts)
-        n_u = self.n_u
-        Z = np.zeros((self._n_nodes, n_u))
-        Z[np.arange(n_u), np.arange(n_u)] = 1.0
+        n_u, cu = self.n_u, self._chain_u
+        Z = np.zeros((self._n_nodes, cu.size))
+        Z[cu, np.arange(cu.size)] = 1.0
         for src, vi, targets, starts in self._levels:
             Z[targets] = np.add.reduceat(values[vi, None] * Z[src], starts, axis=0)
-        ft, fs, fv = self._final
-        F = np.zeros((self._n_nodes - self._c_nodes[0] if self.n_c else 1, n_u))
-        base = self._c_nodes[0] if self.n_c else self._f_node
-        np.add.at(F, ft - base, values[fv, None] * Z[fs])
+        F = np.zeros((self.n_c + 1, n_u))
+        r, sc, vi = self._final_direct
+        np.add.at(F, (r, sc), values[vi])
+        r, sc, vi = self._final_chain
+        if r.size and cu.size:
+            G = np.zeros((self.n_c + 1, cu.size))
+            np.add.at(G, r, values[vi, None] * Z[sc])
+            F[:, cu] += G
         hv = self._hess_vars
-        Wh = Z[self._node_of_w[hv]]
+        Wh = np.zeros((hv.size, n_u))
+        rows_u, u_of = self._hess_u
+        Wh[rows_u, u_of] = 1.0
+        if cu.size:
+            Wh[np.ix_(self._hess_chain, cu)] = Z[self._hess_nodes[self._hess_chain]]
         Hs = np.zeros((hv.size, hv.size))
         Hs[self._hess_rc] = hf
         return {"f": float(f[0]), "c": c.copy(), "grad": F[-1].copy(), "H": Wh.T @ Hs @ Wh,
