@@ -51,6 +51,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import piqp
+import scipy.sparse as sp
 
 from .errors import DeclarationError, OptionError
 from .fast_eval import BufferedFunction
@@ -60,6 +61,9 @@ from .mpcc import MPCC
 from .problem import BilevelProblem
 from .reformulations.base import typed_option
 from .symbols import casadi_name, finite_vector
+
+HESSIANS = ("gauss_newton", "second_order")
+"""The reduced Hessians of `ImplicitOptions.hessian`."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,13 @@ class ImplicitOptions:
     active_tol: a lower-level inequality is active when its multiplier exceeds this times
         max(1, the instance's largest multiplier) (> 0).
     qp_tol: absolute tolerance of the dense QP solver (piqp, > 0).
+    hessian: "gauss_newton" (the objective's curvature through the linearised map) or
+        "second_order": the Hessian of the reduced Lagrangian F + lam^T c through the
+        definitions, the lower levels' parameter expressions and the constraints (each
+        expression's second derivatives weighted by its adjoint; the lower levels' solution
+        maps stay linearised), with negative eigenvalues clipped to zero so that the QP stays
+        convex. Pays where the definitions are strongly nonlinear and the residuals large
+        (unicycle rollouts tracking a far carrot).
     """
 
     max_iter: int = 10
@@ -88,6 +99,7 @@ class ImplicitOptions:
     armijo: float = 1e-4
     active_tol: float = 1e-6
     qp_tol: float = 1e-9
+    hessian: str = "gauss_newton"
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -105,6 +117,9 @@ class ImplicitOptions:
         if not (np.isfinite(self.regularization) and self.regularization >= 0):
             raise OptionError(
                 f"ImplicitOptions.regularization = {self.regularization!r} (a number >= 0)")
+        if self.hessian not in HESSIANS:
+            raise OptionError(f"ImplicitOptions.hessian = {self.hessian!r}; available: "
+                              f"{list(HESSIANS)}")
         if not 0.0 < self.armijo < 0.5:
             raise OptionError(f"ImplicitOptions.armijo = {self.armijo!r} (in (0, 0.5))")
 
@@ -446,6 +461,8 @@ class ImplicitSolver:
         mats = {"J_def": ca.jacobian(e_def, w), "J_q": ca.jacobian(e_q, w),
                 "J_c": ca.jacobian(c, w), "J_f": J_f, "H_f": H_f}
         shapes = {k: _csc(M.sparsity()) for k, M in mats.items()}
+        self._sym = {"w": w, "p": P, "f": f, "e_def": e_def, "e_q": e_q, "c": c}
+        self._second: dict | None = None  # built by the first second-order call
         nz = [ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1)) for M in mats.values()]
         self._derivs = BufferedFunction(ca.Function(
             casadi_name(prob.name, "implicit_derivatives"), [w, P],
@@ -518,9 +535,10 @@ class ImplicitSolver:
             var, coef, const = _selection(args, w, P, group[0].name)
             tag = (f"implicit_{fun.name()}_"
                    f"{hashlib.sha256(fun.serialize().encode()).hexdigest()[:10]}")
-            jac = _kernel_derivatives(fun, tag).jac
+            kd = _kernel_derivatives(fun, tag)
+            jac, hess = kd.jac, kd.hess
             if self._compile:
-                jac = compile_functions([jac], tag, self._kernel_cache)[0]
+                jac, hess = compile_functions([jac, hess], tag, self._kernel_cache)
             k_e = np.arange(n_a * m)  # entry e of instance k at k n_a + e
             k_of = k_e // n_a
             pairs = np.flatnonzero(var >= 0)
@@ -533,7 +551,8 @@ class ImplicitSolver:
             self._kernel_groups.append({
                 "jac": BufferedFunction(jac.map(m)), "var": var, "coef": coef,
                 "const": BufferedFunction(const), "scale": np.repeat(coef, n_o),
-                "used": var >= 0})
+                "used": var >= 0, "hess": hess, "hess_sp": kd.hess.sparsity_out(0), "m": m,
+                "n_a": n_a, "n_o": n_o, "outs": outs})
             offset += n_a * m * n_o
         # per lower-level group (all its instances, over all rounds): the IFT function
         self._sens = []
@@ -583,7 +602,7 @@ class ImplicitSolver:
             sel = np.flatnonzero(lv == L)
             t_L = ct[sel]
             starts = np.flatnonzero(np.r_[True, t_L[1:] != t_L[:-1]])
-            self._levels.append((cs[sel], cv[sel], t_L[starts], starts))
+            self._levels.append((cs[sel], cv[sel], t_L[starts], starts, t_L))
         # only the free variables that feed the chain get a column in the sweep (SICNav: the
         # controls, not the clearance slacks, which enter c and f directly)
         self._chain_u = np.unique(cs[cs < n_u]) if cs.size else np.zeros(0, int)
@@ -597,6 +616,8 @@ class ImplicitSolver:
         direct = fs < n_u
         self._final_direct = (ft[direct] - base, fs[direct], fv[direct])
         self._final_chain = (ft[~direct] - base, fs[~direct], fv[~direct])
+        self._final_edges = (ft, fs, fv)
+        self._def_nodes, self._q_nodes = def_nodes, q_nodes
         # rows of dw/du for the entries of w the objective curves
         hn = node_of_w[self._hess_vars]
         self._hess_u = (np.flatnonzero(hn < n_u), hn[hn < n_u])
@@ -657,7 +678,8 @@ class ImplicitSolver:
             # a degenerate active set (dependent rows): the least-squares solution per instance
             return np.stack([np.linalg.lstsq(M[i], rhs[i], rcond=None)[0] for i in range(n)])
 
-    def derivatives(self, w: np.ndarray, p: np.ndarray, opts: ImplicitOptions) -> dict:
+    def derivatives(self, w: np.ndarray, p: np.ndarray, opts: ImplicitOptions,
+                    lam: np.ndarray | None = None) -> dict:
         """Objective, constraints and their reduced derivatives at a completed point w:
         ``grad`` (n_u), ``J`` (n_c, n_u), the Gauss-Newton Hessian ``H`` = W_h^T H_f W_h with
         W_h the total derivatives of the entries of w the objective curves (``Hw``: H_f
@@ -674,7 +696,7 @@ class ImplicitSolver:
         n_u, cu = self.n_u, self._chain_u
         Z = np.zeros((self._n_nodes, cu.size))
         Z[cu, np.arange(cu.size)] = 1.0
-        for src, vi, targets, starts in self._levels:
+        for src, vi, targets, starts, _ in self._levels:
             Z[targets] = np.add.reduceat(values[vi, None] * Z[src], starts, axis=0)
         F = np.zeros((self.n_c + 1, n_u))
         r, sc, vi = self._final_direct
@@ -692,8 +714,98 @@ class ImplicitSolver:
             Wh[np.ix_(self._hess_chain, cu)] = Z[self._hess_nodes[self._hess_chain]]
         Hs = np.zeros((hv.size, hv.size))
         Hs[self._hess_rc] = hf
-        return {"f": float(f[0]), "c": c.copy(), "grad": F[-1].copy(), "H": Wh.T @ Hs @ Wh,
-                "Hw": Hs, "J": F[:-1].copy()}
+        out = {"f": float(f[0]), "c": c.copy(), "grad": F[-1].copy(), "H": Wh.T @ Hs @ Wh,
+               "Hw": Hs, "J": F[:-1].copy()}
+        if opts.hessian == "second_order":
+            lam = np.zeros(self.n_c) if lam is None else lam
+            out["H_gn"] = out["H"]
+            out["H"] = self._second_order(w, p, values, Z, lam)
+        return out
+
+    def _second_order(self, w, p, values, Z, lam) -> np.ndarray:
+        """W^T (sum_i abar_i hess phi_i) W, eigenvalues clipped at 0 (see `ImplicitOptions`)."""
+        if self._second is None:
+            self._build_second_order()
+        so, n_u, cu = self._second, self.n_u, self._chain_u
+        # adjoints: abar_i = d(F + lam^T c) / d node_i, one reverse sweep over the graph
+        abar = np.zeros(self._n_nodes)
+        if self.n_c:
+            abar[self._c_nodes] = lam
+        abar[self._f_node] = 1.0
+        ft, fs, fv = self._final_edges
+        np.add.at(abar, fs, values[fv] * abar[ft])
+        for src, vi, _, _, t_edges in reversed(self._levels):
+            np.add.at(abar, src, values[vi] * abar[t_edges])
+        hnz = so["fun"](w, p, abar[self._def_nodes], abar[self._q_nodes],
+                        lam if self.n_c else np.zeros(0))[0]
+        rows, cols, vals = [so["rows"]], [so["cols"]], [hnz]
+        for kg in self._kernel_groups:
+            a = kg["const"](p)[0] + np.where(kg["used"], kg["coef"] * w[np.maximum(kg["var"],
+                                                                                   0)], 0.0)
+            lk = abar[self._node_of_w[kg["outs"]]]
+            h = kg["hess_map"](a, lk)[0]
+            r, c_, scale = kg["h_idx"]
+            rows.append(r)
+            cols.append(c_)
+            vals.append(h[kg["h_take"]] * scale)
+        r, c_, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+        # dw/du on the rows the Hessian touches
+        sup = so["support"]
+        W = np.zeros((sup.size, n_u))
+        nodes = self._node_of_w[sup]
+        is_u = nodes < n_u
+        W[np.flatnonzero(is_u), nodes[is_u]] = 1.0
+        if cu.size:
+            W[np.ix_(np.flatnonzero(~is_u), cu)] = Z[nodes[~is_u]]
+        # sparse (the support is large at long horizons): duplicates are summed by scipy
+        Hm = sp.csr_matrix((v, (so["local"][r], so["local"][c_])), shape=(sup.size, sup.size))
+        Hr = W.T @ (Hm @ W)
+        Hr = 0.5 * (Hr + Hr.T)
+        ev, V = np.linalg.eigh(Hr)
+        return (V * np.maximum(ev, 0.0)) @ V.T
+
+    def _build_second_order(self) -> None:
+        sym = self._sym
+        w, P = sym["w"], sym["p"]
+        a_def = ca.SX.sym("a_def", sym["e_def"].numel())
+        a_q = ca.SX.sym("a_q", sym["e_q"].numel())
+        a_c = ca.SX.sym("a_c", sym["c"].numel())
+        ell = sym["f"]
+        for a, e in ((a_def, sym["e_def"]), (a_q, sym["e_q"]), (a_c, sym["c"])):
+            if e.numel():
+                ell = ell + ca.dot(a, e)
+        H = ca.hessian(ell, w)[0]
+        r, ci, _ = _csc(H.sparsity())
+        rows, cols = [r], [np.repeat(np.arange(self.n_w), np.diff(ci))]
+        fun = ca.Function(casadi_name(self.problem.name, "implicit_hessian"),
+                          [w, P, a_def, a_q, a_c],
+                          [ca.sparsity_cast(H, ca.Sparsity.dense(H.nnz(), 1))])
+        for kg in self._kernel_groups:
+            m, n_a = kg["m"], kg["n_a"]
+            sp_ = kg["hess_sp"]
+            hr, hci = np.array(sp_.row()), np.array(sp_.colind())
+            hc = np.repeat(np.arange(n_a), np.diff(hci))
+            nnz = hr.size
+            # instance k's triu entry (hr, hc) at k nnz + j of the mapped output; both
+            # arguments must be variables; off-diagonal entries count twice (symmetric)
+            k = np.repeat(np.arange(m), nnz)
+            e1, e2 = np.tile(hr, m) + k * n_a, np.tile(hc, m) + k * n_a
+            ok = (kg["var"][e1] >= 0) & (kg["var"][e2] >= 0)
+            take = np.flatnonzero(ok)
+            v1, v2 = kg["var"][e1[take]], kg["var"][e2[take]]
+            sc = kg["coef"][e1[take]] * kg["coef"][e2[take]]
+            off = e1[take] != e2[take]
+            kg["h_take"] = np.concatenate([take, take[off]])
+            kg["h_idx"] = (np.concatenate([v1, v2[off]]), np.concatenate([v2, v1[off]]),
+                           np.concatenate([sc, sc[off]]))
+            kg["hess_map"] = BufferedFunction(kg["hess"].map(m))
+            rows.append(kg["h_idx"][0])
+            cols.append(kg["h_idx"][1])
+        support = np.unique(np.concatenate(rows + cols))
+        local = np.full(self.n_w, -1)
+        local[support] = np.arange(support.size)
+        self._second = {"fun": BufferedFunction(fun), "rows": rows[0], "cols": cols[0],
+                        "support": support, "local": local}
 
     def _build_kkt_residual(self, w: ca.SX, P: ca.SX) -> BufferedFunction:
         """max over instances of the lower levels' KKT residual at w."""
@@ -722,9 +834,9 @@ class ImplicitSolver:
             self._hess_ok = ok
         return ok
 
-    def _qp(self, d: dict, u: np.ndarray, opts: ImplicitOptions):
+    def _qp(self, d: dict, H: np.ndarray, u: np.ndarray, opts: ImplicitOptions):
         n = self.n_u
-        H = d["H"] + opts.regularization * np.eye(n)
+        H = H + opts.regularization * np.eye(n)
         H = 0.5 * (H + H.T)
         J, c = d["J"], d["c"]
         qp = piqp.DenseSolver()
@@ -792,9 +904,9 @@ class ImplicitSolver:
             times["lower_level_s"] += info["lower_level_s"]
             return w, info["converged"]
 
-        def derivs(w):
+        def derivs(w, lam=None):
             t = time.perf_counter()
-            d = self.derivatives(w, p, opts)
+            d = self.derivatives(w, p, opts, lam)
             times["derivatives_s"] += time.perf_counter() - t
             return d
 
@@ -816,42 +928,52 @@ class ImplicitSolver:
             if not self._convex(d["Hw"]):
                 status = "nonconvex"
                 break
-            t = time.perf_counter()
-            ok, step, lam_qp, lam_x_qp, n_qp = self._qp(d, u, opts)
-            times["qp_s"] += time.perf_counter() - t
-            qp_it += n_qp
             it += 1
-            if not ok or not np.all(np.isfinite(step)):
-                status = "qp_failed"
+            # the QP step with the configured Hessian; if its line search fails, once more
+            # with the Gauss-Newton Hessian (the second-order model can be wrong where a lower
+            # level's active set switches along the step)
+            hessians = [d["H"]] + ([d["H_gn"]] if "H_gn" in d else [])
+            ok = accepted = False
+            for H in hessians:
+                t = time.perf_counter()
+                ok, step, lam_qp, lam_x_qp, n_qp = self._qp(d, H, u, opts)
+                times["qp_s"] += time.perf_counter() - t
+                qp_it += n_qp
+                if not ok or not np.all(np.isfinite(step)):
+                    status = "qp_failed"
+                    continue
+                alpha, accepted = 1.0, True
+                viol = float(np.sum(self._violation(d["c"])))
+                if opts.line_search:
+                    mu = max(mu, 1.1 * float(np.max(np.abs(lam_qp), initial=0.0)))
+                    phi = d["f"] + mu * viol
+                    slope = float(d["grad"] @ step) - mu * viol
+                    accepted = False
+                    for _ in range(int(opts.max_backtracks) + 1):
+                        u_t = np.clip(u + alpha * step, self.lbu, self.ubu)
+                        w_t, ok_t = complete(u_t)
+                        f_t, c_t = (a.copy() for a in self._values(w_t, p))
+                        phi_t = float(f_t[0]) + mu * float(np.sum(self._violation(c_t)))
+                        if ok_t and np.isfinite(phi_t) and (
+                                phi_t <= phi + opts.armijo * alpha * min(slope, 0.0)):
+                            accepted = True
+                            break
+                        alpha *= 0.5
+                        backtracks += 1
+                    if not accepted:
+                        status = "line_search_failed"
+                        continue
+                    u, w, ll_ok = u_t, w_t, ok_t
+                else:
+                    u = np.clip(u + step, self.lbu, self.ubu)
+                    w, ll_ok = complete(u)
                 break
-            alpha = 1.0
-            viol = float(np.sum(self._violation(d["c"])))
-            if opts.line_search:
-                mu = max(mu, 1.1 * float(np.max(np.abs(lam_qp), initial=0.0)))
-                phi = d["f"] + mu * viol
-                slope = float(d["grad"] @ step) - mu * viol
-                accepted = False
-                for _ in range(int(opts.max_backtracks) + 1):
-                    u_t = np.clip(u + alpha * step, self.lbu, self.ubu)
-                    w_t, ok_t = complete(u_t)
-                    f_t, c_t = (a.copy() for a in self._values(w_t, p))
-                    phi_t = float(f_t[0]) + mu * float(np.sum(self._violation(c_t)))
-                    if ok_t and np.isfinite(phi_t) and (
-                            phi_t <= phi + opts.armijo * alpha * min(slope, 0.0)):
-                        accepted = True
-                        break
-                    alpha *= 0.5
-                    backtracks += 1
-                if not accepted:
-                    status = "line_search_failed"
-                    break
-                u, w, ll_ok = u_t, w_t, ok_t
-            else:
-                u = np.clip(u + step, self.lbu, self.ubu)
-                w, ll_ok = complete(u)
+            if not accepted or not ok:
+                break
+            status = "max_iter"
             lam = (1 - alpha) * lam + alpha * lam_qp
             lam_x = (1 - alpha) * lam_x + alpha * lam_x_qp
-            d = derivs(w)
+            d = derivs(w, lam)
             r_p = float(np.max(self._violation(d["c"]), initial=0.0))
             r_d = self._dual_residual(d, lam, lam_x)
             history.append({"alpha": alpha, "primal_residual": r_p, "dual_residual": r_d,
