@@ -12,12 +12,18 @@ the first mode's run, on a random subset of its recorded instances; every mode's
 
 from __future__ import annotations
 
-import argparse
-import json
+import os
 
-from crowdnav.experiments.bench_planner import bench_planner
-from crowdnav.planners.config import SOLVE_MODES
-from crowdnav.sim.scenarios import FAMILIES
+# one BLAS thread: the implicit mode's small dense algebra (88 x 88 eigh at N = 5, T = 8) took
+# 100x longer with OpenBLAS' thread pool on this loaded 2-core machine; both modes run with it
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+
+from crowdnav.experiments.bench_planner import bench_planner  # noqa: E402
+from crowdnav.planners.config import SOLVE_MODES  # noqa: E402
+from crowdnav.sim.scenarios import FAMILIES  # noqa: E402
 
 
 def main() -> None:

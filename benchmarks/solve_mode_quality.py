@@ -10,15 +10,21 @@ outcome, so that modes are compared scenario by scenario in one process.
 
 from __future__ import annotations
 
-import argparse
-import json
+import os
 
-import numpy as np
-from crowdnav.experiments.bench_planner import run_episode
-from crowdnav.planners.config import SOLVE_MODES
-from crowdnav.planners.sicnav import SICNavPlanner
-from crowdnav.sim import CrowdNavEnv
-from crowdnav.sim.metrics import episode_metrics
+# one BLAS thread: the implicit mode's small dense algebra (88 x 88 eigh at N = 5, T = 8) took
+# 100x longer with OpenBLAS' thread pool on this loaded 2-core machine; both modes run with it
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+
+import numpy as np  # noqa: E402
+from crowdnav.experiments.bench_planner import run_episode  # noqa: E402
+from crowdnav.planners.config import SOLVE_MODES  # noqa: E402
+from crowdnav.planners.sicnav import SICNavPlanner  # noqa: E402
+from crowdnav.sim import CrowdNavEnv  # noqa: E402
+from crowdnav.sim.metrics import episode_metrics  # noqa: E402
 
 
 def main() -> None:
