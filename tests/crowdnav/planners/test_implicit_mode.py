@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import gymnasium as gym
-import numpy as np
 from crowdnav.experiments.bench_planner import run_episode
 from crowdnav.planners import make_planner
 from crowdnav.planners.warm_start import certify
 from crowdnav.sim.metrics import episode_metrics
+
+import bilevel as bl
 
 
 def _env(humans=3, scenario_set=None):
@@ -42,9 +43,8 @@ def test_implicit_answers_match_the_default_mode_on_its_instances():
     planner = make_planner("sicnav-p")
     results, _ = run_episode(planner, _env(), 0, 12)
     cfg = planner.config
-    import bilevel as bl
     opts = bl.ImplicitOptions(max_iter=cfg.realtime_iterations, tol=cfg.tol,
-                              dual_tol=cfg.realtime_dual_tol)
+                              dual_tol=cfg.realtime_dual_tol, hessian="second_order")
     compared = 0
     for r in results:
         if r.branch != "solver" or "instance" not in r.info:
