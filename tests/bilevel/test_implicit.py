@@ -334,3 +334,44 @@ def test_a_numeric_solver_of_the_wrong_shape_is_named():
     with pytest.raises(bl.DeclarationError, match=r"shape: numeric solver returned Y of shape "
                                                   r"\(1, 1\), expected \(1, 2\)"):
         bl.ImplicitSolver(prob).solve()
+
+
+def test_second_order_hessian_reaches_the_same_answer(merging):
+    """The second-order reduced Hessian (adjoint-weighted curvature of the definitions and
+    constraints) reaches the Gauss-Newton answer of the merging MPC (the same KKT point), in
+    no more iterations; it is symmetric positive semidefinite by construction (clipped)."""
+    mpc, w0 = merging
+    opts = dict(max_iter=30, tol=1e-9, dual_tol=1e-8)
+    gn = bl.ImplicitSolver(mpc.problem, certify=False).solve(
+        w0=w0, options=bl.ImplicitOptions(**opts))
+    so_solver = bl.ImplicitSolver(mpc.problem, certify=False)
+    so = so_solver.solve(w0=w0, options=bl.ImplicitOptions(hessian="second_order", **opts))
+    assert gn.success and so.success
+    assert so.mpcc_result.iterations <= gn.mpcc_result.iterations
+    inputs = ca.vertcat(*mpc.accel, *mpc.lateral_rate)
+    assert np.max(np.abs(so.value(inputs) - gn.value(inputs))) <= 1e-6
+    d = so_solver.derivatives(so.w, mpc.problem.p0,
+                              bl.ImplicitOptions(hessian="second_order"),
+                              so.mpcc_result.lam_g)
+    assert np.allclose(d["H"], d["H"].T)
+    assert np.linalg.eigvalsh(d["H"])[0] >= -1e-9 * max(1.0, np.abs(d["H"]).max())
+    with pytest.raises(bl.OptionError, match="hessian = 'exact'"):
+        bl.ImplicitOptions(hessian="exact")
+
+
+def test_second_order_hessian_is_the_reduced_hessian_where_the_maps_are_smooth():
+    """On `_tiny` at x = 0.2 (the follower's bounds inactive, so y = z = x^2 + 0.5) the reduced
+    objective is F(x) = (x - 1)^2 + (x^2 - 0.3)^2 with F'' = 2 + 12 x^2 - 1.2 = 1.28: the
+    second-order Hessian has the definition's curvature (and equals central differences of the
+    reduced gradient), Gauss-Newton has only 2 + 8 x^2 = 2.32."""
+    prob, _, _ = _tiny(True)
+    s = bl.ImplicitSolver(prob, certify=False)
+    p = prob.p0
+    u = np.array([0.2])
+    so = bl.ImplicitOptions(hessian="second_order")
+    d = s.derivatives(s.forward(u, p)[0], p, so, np.zeros(s.n_c))
+    assert abs(d["H"][0, 0] - 1.28) <= 1e-9 and abs(d["H_gn"][0, 0] - 2.32) <= 1e-9
+    h = 1e-5
+    gp = s.derivatives(s.forward(u + h, p)[0], p, so)["grad"][0]
+    gm = s.derivatives(s.forward(u - h, p)[0], p, so)["grad"][0]
+    assert abs((gp - gm) / (2 * h) - d["H"][0, 0]) <= 1e-6
