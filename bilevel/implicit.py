@@ -679,7 +679,7 @@ class ImplicitSolver:
             return np.stack([np.linalg.lstsq(M[i], rhs[i], rcond=None)[0] for i in range(n)])
 
     def derivatives(self, w: np.ndarray, p: np.ndarray, opts: ImplicitOptions,
-                    lam: np.ndarray | None = None) -> dict:
+                    lam: np.ndarray | None = None, *, hessian: bool = True) -> dict:
         """Objective, constraints and their reduced derivatives at a completed point w:
         ``grad`` (n_u), ``J`` (n_c, n_u), the Gauss-Newton Hessian ``H`` = W_h^T H_f W_h with
         W_h the total derivatives of the entries of w the objective curves (``Hw``: H_f
@@ -719,7 +719,11 @@ class ImplicitSolver:
         if opts.hessian == "second_order":
             lam = np.zeros(self.n_c) if lam is None else lam
             out["H_gn"] = out["H"]
-            out["H"] = self._second_order(w, p, values, Z, lam)
+            if hessian:
+                out["H"] = self._second_order(w, p, values, Z, lam)
+            else:  # computed when a QP needs it (not for the convergence test)
+                out["H"] = None
+                out["pending"] = (w.copy(), p, values, Z, lam.copy())
         return out
 
     def _second_order(self, w, p, values, Z, lam) -> np.ndarray:
@@ -906,7 +910,7 @@ class ImplicitSolver:
 
         def derivs(w, lam=None):
             t = time.perf_counter()
-            d = self.derivatives(w, p, opts, lam)
+            d = self.derivatives(w, p, opts, lam, hessian=False)
             times["derivatives_s"] += time.perf_counter() - t
             return d
 
@@ -929,6 +933,10 @@ class ImplicitSolver:
                 status = "nonconvex"
                 break
             it += 1
+            if d["H"] is None:
+                t = time.perf_counter()
+                d["H"] = self._second_order(*d.pop("pending"))
+                times["derivatives_s"] += time.perf_counter() - t
             # the QP step with the configured Hessian; if its line search fails, once more
             # with the Gauss-Newton Hessian (the second-order model can be wrong where a lower
             # level's active set switches along the step)
