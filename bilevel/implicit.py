@@ -9,7 +9,8 @@ completed by a forward pass in declaration order:
   composed symbolically into one CasADi function);
 - a lower-level instance is solved numerically at its parameters ``q(w, p)``, batched over the
   instances of one lower level that need the same round (`ConvexLowerLevel.numeric`, default:
-  IPOPT per instance), giving ``y``, ``lam``, ``nu``.
+  piqp's dense QP solver for QP lower levels, IPOPT otherwise, per instance), giving ``y``,
+  ``lam``, ``nu``.
 
 Derivatives of the completed point w(u) come from the chain rule: each step's output z_k
 depends on u and on the earlier outputs through the partial Jacobians of its expression (CasADi)
@@ -28,9 +29,16 @@ dw/du = [I; (I - E)^-1 B]. Each iteration then solves a dense QP over u,
 
 (Gauss-Newton: the objective's own Hessian in w, which must be positive semidefinite, through
 the linearised map; the curvature of the definitions, of the lower levels' solution maps and of
-the constraints is dropped) and takes a step accepted by backtracking on an l1 merit function
+the constraints is dropped; ``hessian="second_order"`` adds the curvature of the definitions,
+parameter expressions and constraints weighted by their adjoints from one reverse sweep, and
+clips negative eigenvalues) and takes a step accepted by backtracking on an l1 merit function
 ``F + mu * sum(violation of c)``. The reduced problem is smooth except where a lower level's
-active set switches; there the model is one-sided (weakly active rows count as inactive).
+active set switches; there the model is one-sided (weakly active rows count as inactive). It
+is discontinuous where a lower level's parameters are (SICNav's ORCA half-planes switch legs):
+the line search then stalls and the call reports it.
+
+Known limits: lower levels must have unique solutions for the map u -> y to exist (LP lower
+levels generally do not); every free variable is a QP variable (dense, tens to a few hundred).
 
 Converged: largest constraint violation <= ``tol`` and reduced dual residual
 ``|grad F~ + J~^T lam + lam_x|_inf`` (scaled as IPOPT scales it) <= ``dual_tol``. Every
