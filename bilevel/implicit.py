@@ -860,7 +860,12 @@ class ImplicitSolver:
         G = J[self.ineq] if self.ineq.size else None
         hl = (self.lbc[self.ineq] - c[self.ineq]) if self.ineq.size else None
         hu = (self.ubc[self.ineq] - c[self.ineq]) if self.ineq.size else None
-        qp.setup(H, d["grad"], Aeq, beq, G, hl, hu, self.lbu - u, self.ubu - u)
+        # the objective scaled to a unit gradient: piqp's tolerance is absolute, and near a
+        # flat optimum (merging, gradient 5e-5) its unscaled answer was worse than d = 0;
+        # the step is unchanged, the multipliers scale back
+        scale = 1.0 / min(max(float(np.max(np.abs(d["grad"]), initial=0.0)), 1e-8), 1e8)
+        qp.setup(H * scale, d["grad"] * scale, Aeq, beq, G, hl, hu, self.lbu - u,
+                 self.ubu - u)
         status = qp.solve()
         r = qp.result
         lam = np.zeros(self.n_c)
@@ -868,8 +873,25 @@ class ImplicitSolver:
             lam[self.eq] = r.y
         if self.ineq.size:
             lam[self.ineq] = r.z_u - r.z_l
-        return (str(status).endswith("SOLVED"), np.array(r.x), lam, np.array(r.z_bu - r.z_bl),
-                int(r.info.iter))
+        return (str(status).endswith("SOLVED"), np.array(r.x), lam / scale,
+                np.array(r.z_bu - r.z_bl) / scale, int(r.info.iter))
+
+    def _stationary(self, d: dict, H: np.ndarray, step: np.ndarray, lam: np.ndarray,
+                    lam_x: np.ndarray, r_p: float, opts: ImplicitOptions) -> bool:
+        """Is the current point a KKT point with the QP's multipliers? The QP's stationarity
+        gives grad + J^T lam + lam_x = -(H + reg I) step there, and its complementarity holds
+        at the linearised constraints, off by J step at the current point: both (scaled as
+        the dual residual) within dual_tol, and the primal residual within tol."""
+        if r_p > opts.tol:
+            return False
+        Hd = H @ step + opts.regularization * step
+        n = lam.size + lam_x.size
+        s_d = max(1.0, (float(np.sum(np.abs(lam))) + float(np.sum(np.abs(lam_x))))
+                  / max(n, 1) / 100.0)
+        comp = float(np.max(np.abs(lam) * np.abs(d["J"] @ step), initial=0.0)) if lam.size \
+            else 0.0
+        comp = max(comp, float(np.max(np.abs(lam_x) * np.abs(step), initial=0.0)))
+        return max(float(np.max(np.abs(Hd), initial=0.0)), comp) / s_d <= opts.dual_tol
 
     def _dual_residual(self, d: dict, lam: np.ndarray, lam_x: np.ndarray) -> float:
         r = d["grad"] + (d["J"].T @ lam if self.n_c else 0.0) + lam_x
@@ -958,6 +980,14 @@ class ImplicitSolver:
                 if not ok or not np.all(np.isfinite(step)):
                     status = "qp_failed"
                     continue
+                if ll_ok and self._stationary(d, H, step, lam_qp, lam_x_qp, r_p, opts):
+                    # the current point is a KKT point with the QP's multipliers (up to the
+                    # step's size): converged without stepping; this also ends calls whose
+                    # remaining decrease is below the forward pass's rounding
+                    lam, lam_x = lam_qp, lam_x_qp
+                    r_d = self._dual_residual(d, lam, lam_x)
+                    converged, status = True, "converged"
+                    break
                 alpha, accepted = 1.0, True
                 viol = float(np.sum(self._violation(d["c"])))
                 if opts.line_search:
@@ -984,7 +1014,7 @@ class ImplicitSolver:
                     u = np.clip(u + step, self.lbu, self.ubu)
                     w, ll_ok = complete(u)
                 break
-            if not accepted or not ok:
+            if converged or not accepted or not ok:
                 break
             status = "max_iter"
             lam = (1 - alpha) * lam + alpha * lam_qp

@@ -35,7 +35,7 @@ import numpy as np
 
 import bilevel as bl
 
-MODES = ("realtime", "ipopt")
+MODES = ("realtime", "implicit", "ipopt")
 STATE = ("s_ego", "v_ego", "lateral", "s_human", "v_human")  # x = (s_e, v_e, l, s_h, v_h)
 
 
@@ -204,8 +204,10 @@ def closed_loop(cfg: MergeConfig | None = None, steps: int = 50, mode: str = "re
 
     mode "realtime": the previous plan shifted one stage (`BilevelSolver.shift`) is the warm
     start of a real-time call (`BilevelSolver.solve_realtime` with `options`; IPOPT if it does
-    not converge); the first call is IPOPT's. mode "ipopt": every call is the IPOPT reference
-    `solve` from the shifted plan.
+    not converge); the first call is IPOPT's. mode "implicit": the same, with the implicit
+    strategy (`bilevel.ImplicitSolver`: the human's QP solved at every iterate, only the ego's
+    inputs as variables) instead of the real-time iterations. mode "ipopt": every call is the
+    IPOPT reference `solve` from the shifted plan.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; available: {list(MODES)}")
@@ -215,6 +217,7 @@ def closed_loop(cfg: MergeConfig | None = None, steps: int = 50, mode: str = "re
     mpc = mpc or build_problem(cfg)
     solver = solver or make_solver(mpc)
     fill = fill_last_stage(mpc)
+    implicit = bl.ImplicitSolver(mpc.problem, certify=False) if mode == "implicit" else None
     state = np.asarray(cfg.start, dtype=float)
     records: list[StepRecord] = []
     result = None
@@ -226,13 +229,14 @@ def closed_loop(cfg: MergeConfig | None = None, steps: int = 50, mode: str = "re
         else:
             warm = solver.shift(result, fill=fill)
             shift_ms = 1e3 * (time.perf_counter() - t0)
-            result, by = plan_call(solver, mode, state, warm, options)
+            result, by = plan_call(solver, mode, state, warm, options, implicit)
         a_ego = float(result.value(mpc.accel[0]))
         u = float(result.value(mpc.lateral_rate[0]))
         call_ms = 1e3 * (time.perf_counter() - t0)  # the diagnostics below are not timed
         a_human = human_response(cfg, state, a_ego)
         stats = result.mpcc_result.stats  # filled by real-time answers only
-        split = {k: 1e3 * float(stats[f"{k}_s"]) for k in ("eval", "qp", "overhead")
+        split = {k: 1e3 * float(stats[f"{k}_s"]) for k in ("eval", "forward", "derivatives",
+                                                            "qp", "overhead")
                  if f"{k}_s" in stats}
         records.append(StepRecord(
             [float(v) for v in state], a_ego, u, a_human,
@@ -251,13 +255,19 @@ def make_solver(mpc: MergeMPC) -> bl.BilevelSolver:
 
 
 def plan_call(solver: bl.BilevelSolver, mode: str, state: np.ndarray, warm: bl.BilevelResult,
-              options: bl.RealTimeOptions | None = None) -> tuple[bl.BilevelResult, str]:
+              options: bl.RealTimeOptions | None = None,
+              implicit: bl.ImplicitSolver | None = None) -> tuple[bl.BilevelResult, str]:
     """One MPC call from a shifted warm start; returns the answer and who gave it. In
-    "realtime" mode a call that does not converge falls back to IPOPT from the same start."""
+    "realtime" and "implicit" mode a call that does not converge falls back to IPOPT from the
+    same start."""
     if mode == "realtime":
         res = solver.solve_realtime(state, warm=warm, options=options)
         if res.success:
             return res, "realtime"
+    if mode == "implicit":
+        res = implicit.solve(state, warm=warm)
+        if res.success:
+            return res, "implicit"
     return solver.solve(state, warm.w), "ipopt"
 
 
@@ -282,7 +292,8 @@ def summary(cfg: MergeConfig, records: list[StepRecord], final: np.ndarray, mode
         "p95_ms": round(float(np.percentile(ms, 95)), 3),
         "median_iterations": float(np.median([r.iterations for r in records[1:]] or [0])),
         "converged_fraction": float(np.mean([r.converged for r in records])),
-        "answered_by": {k: sum(r.answered_by == k for r in records) for k in MODES},
+        "answered_by": {k: sum(r.answered_by == k for r in records) for k in MODES
+                        if any(r.answered_by == k for r in records)},
         "median_shift_ms": round(float(np.median([r.shift_ms for r in records[1:]] or [0])), 4),
         "median_split_ms": {k: round(float(np.median(v)), 4) for k, v in split.items()},
         "merged_at_step": int(merged[0]) if merged.size else None,
