@@ -18,6 +18,7 @@ response at t (its acceleration and multipliers); the current state x_0 is a par
 stage has the same size and the library can shift a solution one stage as the next warm start.
 
     python examples/merging.py --steps 50 --mode realtime --plot merging.png
+    python examples/merging.py --steps 50 --mode implicit   # the implicit strategy instead
 
 prints a JSON summary of the closed loop (per-call times, iterations, converged fraction, final
 gap). Only names exported by `bilevel/__init__.py` are used.
