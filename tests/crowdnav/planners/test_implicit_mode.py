@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
-from crowdnav.experiments.bench_planner import run_episode
+from crowdnav.experiments.bench_planner import planner_episode
 from crowdnav.planners import make_planner
 from crowdnav.planners.warm_start import certify
 from crowdnav.sim.metrics import episode_metrics
@@ -23,7 +23,7 @@ def test_implicit_mode_answers_and_certifies():
     argmins by construction; the certificate re-solves them with RVO2's lines)."""
     planner = make_planner("sicnav-p", solve_mode="implicit")
     cfg = planner.config
-    results, _ = run_episode(planner, _env(), 0, 25)
+    results, _ = planner_episode(planner, _env(), 0, 25)
     by = [r.status.split(":")[0] for r in results if r.branch == "solver"]
     assert by.count("implicit") >= 0.8 * len(results), by
     for r in results:
@@ -41,7 +41,7 @@ def test_implicit_answers_match_the_default_mode_on_its_instances():
     reaches the default answer's objective: within 1e-4 relative (both stop at the planner's
     dual tolerance 1e-4), or lower."""
     planner = make_planner("sicnav-p")
-    results, _ = run_episode(planner, _env(), 0, 12)
+    results, _ = planner_episode(planner, _env(), 0, 12)
     cfg = planner.config
     opts = bl.ImplicitOptions(max_iter=cfg.realtime_iterations, tol=cfg.tol,
                               dual_tol=cfg.realtime_dual_tol, hessian="second_order")
@@ -59,7 +59,7 @@ def test_implicit_answers_match_the_default_mode_on_its_instances():
 
 
 def test_implicit_mode_passes_the_blocked_doorway():
-    results, record = run_episode(make_planner("sicnav-p", solve_mode="implicit"),
+    results, record = planner_episode(make_planner("sicnav-p", solve_mode="implicit"),
                                   _env(scenario_set="doorway-blocked"), 0, 70)
     m = episode_metrics(record)
     assert record.meta["terminated"] and m.success
