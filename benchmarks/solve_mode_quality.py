@@ -20,7 +20,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 
 import numpy as np  # noqa: E402
-from crowdnav.experiments.bench_planner import run_episode  # noqa: E402
+from crowdnav.experiments.bench_planner import planner_episode  # noqa: E402
 from crowdnav.planners.config import SOLVE_MODES  # noqa: E402
 from crowdnav.planners.sicnav import SICNavPlanner  # noqa: E402
 from crowdnav.sim import CrowdNavEnv  # noqa: E402
@@ -45,7 +45,7 @@ def main() -> None:
             times, answered, per = [], [], []
             for sc in args.scenarios:
                 planner.reset()
-                results, record = run_episode(planner, env, sc, args.max_steps)
+                results, record = planner_episode(planner, env, sc, args.max_steps)
                 m = episode_metrics(record)
                 times += [r.total_time_s * 1e3 for r in results[1:]]  # first call builds
                 answered += [r.branch == "solver" for r in results]
