@@ -233,8 +233,9 @@ class ImplicitSolver:
             `BilevelSolver` does.
         mpcc: the problem's MPCC (`problem.to_mpcc()`), if already built: the results report
             its residuals at the completed point.
-        compile_kernels, kernel_cache: compile each kernel's Jacobian to C with gcc (cached on
-            disk), as `build_nlp_solver` does; without, CasADi's virtual machine evaluates it.
+        compile_kernels: compile each kernel's Jacobian to C with gcc, as `build_nlp_solver`
+            does; without, CasADi's virtual machine evaluates it.
+        kernel_cache: where compiled kernels are cached on disk (default: the user cache).
 
     Raises DeclarationError when a definition or lower level uses something declared after it
     (or itself), since the forward pass runs in declaration order.
