@@ -6,6 +6,8 @@
     crowdnav bench-planner [--planner sicnav-p] [--humans 3] [--horizon 4] [--episodes 3] --json
     crowdnav demo [--out out/demo] [--gif]
     crowdnav predict eth-ucy [--scene all] [--method orca|cvmm|...] [--json]
+    crowdnav train --policy sarl|rgl --humans N --sim orca [--family doorway] [--seed S]
+                   [--timesteps K] [--out DIR]          (needs the [rl] extra)
 
 A mistake (a bad option value, a missing or unreadable file) exits with code 2 and one line on
 stderr naming the option or file and the value; `-v` adds the traceback.
@@ -260,8 +262,68 @@ def _add_planner_commands(sub: argparse._SubParsersAction) -> None:
     d.set_defaults(func=_cmd_demo)
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    try:  # the [rl] extra
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError as exc:
+        print(f"crowdnav: error: train needs PyTorch and stable-baselines3 ({exc.name} is "
+              'missing): pip install -e ".[rl]"', file=sys.stderr)
+        return 2
+    from crowdnav.policies.training import TrainConfig, train
+
+    cfg = TrainConfig(
+        policy=args.policy, humans=args.humans, family=args.family, sim=args.sim,
+        seed=args.seed, timesteps=args.timesteps, il_episodes=args.il_episodes,
+        il_epochs=args.il_epochs, checkpoint_every=args.checkpoint_every,
+        eval_episodes=args.eval_episodes, final_eval_episodes=args.final_eval_episodes,
+    )  # fmt: skip
+    out = args.out or f"out/train/{args.policy}_n{args.humans}"
+    command = "crowdnav train " + " ".join(args.argv)
+    record = train(cfg, out, command, echo=lambda line: print(line, file=sys.stderr, flush=True))
+    print(json.dumps({"out": out, "model": f"{out}/model.pt",
+                      "validation": record.get("validation"),
+                      "training_seconds": record["training_seconds"]}))
+    return 0
+
+
+def _add_train_commands(sub: argparse._SubParsersAction) -> None:
+    from crowdnav.sim.humans import HUMAN_MODELS as sims
+
+    t = sub.add_parser(
+        "train", help="train SARL or RGL: imitation learning from ORCA, then DQN (needs the "
+        "[rl] extra; resumes from the checkpoint in --out)")  # fmt: skip
+    _verbose(t)
+    t.add_argument("--policy", required=True, choices=["sarl", "rgl"], help="the network")
+    t.add_argument("--humans", type=_int_at_least(0), required=True,
+                   help="number of humans N (one model per N)")
+    t.add_argument("--sim", default="orca", choices=list(sims),
+                   help="how the simulated humans move (default: orca, as the paper)")
+    t.add_argument("--family", default="doorway", choices=["doorway", "original"],
+                   help="training scenes: doorway (the doorway family's train split, default) "
+                   "or original (the original code's layout: R 1.0, human radius 0.35, speed "
+                   "1.5)")
+    t.add_argument("--seed", type=_int_at_least(0), default=0, help="seed (default: 0)")
+    t.add_argument("--timesteps", type=_int_at_least(1), default=200_000,
+                   help="DQN steps (default: 200000, the original's)")
+    t.add_argument("--il-episodes", type=_int_at_least(1), default=300,
+                   help="ORCA demonstrations (default: 300)")
+    t.add_argument("--il-epochs", type=_int_at_least(1), default=100,
+                   help="imitation-learning epochs (default: 100)")
+    t.add_argument("--checkpoint-every", type=_int_at_least(1), default=10_000,
+                   help="steps between checkpoints and validation points (default: 10000)")
+    t.add_argument("--eval-episodes", type=_int_at_least(0), default=20,
+                   help="validation scenes at each checkpoint (default: 20)")
+    t.add_argument("--final-eval-episodes", type=_int_at_least(0), default=100,
+                   help="validation scenes at the end (default: 100, the whole split)")
+    t.add_argument("--out", default=None,
+                   help="output folder (default: out/train/POLICY_nN); an existing run there "
+                   "is resumed")
+    t.set_defaults(func=_cmd_train)
+
+
 #: Subcommand groups; other modules (planners, experiments) append their own adders here.
-SUBCOMMANDS: list[Subcommand] = [_add_sim_commands, _add_planner_commands]
+SUBCOMMANDS: list[Subcommand] = [_add_sim_commands, _add_planner_commands, _add_train_commands]
 
 from crowdnav.prediction.cli import add_predict_commands  # noqa: E402
 
@@ -290,7 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv[1:] if argv and argv[0] == "train" else argv
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, stream=sys.stderr,
         format="%(levelname)s %(name)s: %(message)s",

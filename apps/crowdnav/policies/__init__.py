@@ -8,7 +8,9 @@ and the registry of their names, used by the CLI and the benchmark runners.
 
 Names: the planners ("sicnav-p", "sicnav-np", "mpc-cvmm", via `crowdnav.planners.make_planner`;
 keyword arguments are planner config changes), the baselines "orca" (`ORCARobotPolicy`,
-holonomic in the paper) and "dwa" (`DWAPolicy`), and the trivial policies of
+holonomic in the paper), "dwa" (`DWAPolicy`), the reinforcement-learning baselines "sarl"
+and "rgl" (`crowdnav.policies.sarl`, `crowdnav.policies.rgl`: shipped trained weights; they need
+the ``[rl]`` extra, imported only when asked for), and the trivial policies of
 `crowdnav.sim.policies`.
 """
 
@@ -26,7 +28,8 @@ from .orca_robot import ORCARobotPolicy
 
 PLANNERS = ("sicnav-p", "sicnav-np", "mpc-cvmm")
 """Registry names of the MPC planners (also `crowdnav.planners.PRESETS`' keys)."""
-BASELINES = ("orca", "dwa")
+BASELINES = ("orca", "dwa", "sarl", "rgl")
+RL_POLICIES = ("sarl", "rgl")
 TRIVIAL = tuple(_TRIVIAL)
 
 
@@ -37,6 +40,26 @@ def _planner_factory(name: str) -> Callable[..., Policy]:
         return PlannerPolicy(make_planner(name, **changes), name)
 
     make.__name__ = f"make_{name.replace('-', '_')}"
+    return make
+
+
+def _rl_factory(name: str) -> Callable[..., Policy]:
+    def make(**options: Any) -> Policy:
+        try:  # torch and stable-baselines3: the optional [rl] extra
+            import stable_baselines3  # noqa: F401
+            import torch  # noqa: F401
+        except ImportError as exc:
+            raise ConfigError(
+                f"policy {name!r} needs PyTorch and stable-baselines3 ({exc.name} is missing): "
+                'install the extra with pip install -e ".[rl]"'
+            ) from None
+        if name == "sarl":
+            from .sarl import SARLPolicy as cls
+        else:
+            from .rgl import RGLPolicy as cls
+        return cls(**options)
+
+    make.__name__ = f"make_{name}"
     return make
 
 
@@ -53,6 +76,7 @@ REGISTRY: dict[str, Callable[..., Policy]] = {
     **{name: _planner_factory(name) for name in PLANNERS},
     "orca": ORCARobotPolicy,
     "dwa": DWAPolicy,
+    **{name: _rl_factory(name) for name in RL_POLICIES},
     **{name: _trivial_factory(name) for name in TRIVIAL},
 }
 """Policy name -> factory(**options) -> `Policy`."""
@@ -79,6 +103,7 @@ __all__ = [
     "Policy",
     "PolicyError",
     "REGISTRY",
+    "RL_POLICIES",
     "TRIVIAL",
     "as_policy",
     "make_policy",

@@ -119,16 +119,25 @@ def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
     return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
 
 
-def draw_doorway_humans(rng: np.random.Generator, n_humans: int) -> dict:
+def draw_doorway_humans(rng: np.random.Generator, n_humans: int, *,
+                        circle_radius: float = ROBOT_CIRCLE_RADIUS,
+                        human_radius: float = HUMAN_RADIUS,
+                        human_speed: float | None = None) -> dict:
     """The paper's draw (see the module docstring) of `n_humans` humans from `rng`.
+
+    `circle_radius` (R: the robot starts at (0, -R), its goal is (0, R)), `human_radius` and a
+    fixed `human_speed` (None: drawn from HUMAN_SPEED; drawn and replaced when given, so the
+    random stream is the same) give the original SICNav code's RL training layout (R = 1.0,
+    radius 0.35, speed 1.5; `crowdnav.policies.training`); the defaults are the paper's test
+    scenes.
 
     Returns starts (n, 2), goals (n, 2), speeds (n,), and the draw statistics
     ``directions_drawn`` (every direction drawn, rejected attempts included) and
     ``rejections`` (per human).
     """
-    r = HUMAN_RADIUS
+    r = human_radius
     segments, _ = doorway_walls()
-    robot, robot_goal = DOORWAY_ROBOT_START, DOORWAY_ROBOT_GOAL
+    robot, robot_goal = (0.0, -circle_radius), (0.0, circle_radius)
     starts: list[tuple[float, float]] = []
     goals: list[tuple[float, float]] = []
     targets: list[tuple[float, float]] = []
@@ -139,6 +148,7 @@ def draw_doorway_humans(rng: np.random.Generator, n_humans: int) -> dict:
         height = CORRIDOR_HEIGHT
         for attempt in range(MAX_REJECTIONS):  # noqa: B007 (counted in `rejections`)
             speed = HUMAN_SPEED[0] + (HUMAN_SPEED[1] - HUMAN_SPEED[0]) * float(rng.random())
+            speed = speed if human_speed is None else float(human_speed)
             d = 1 if float(rng.random()) < P_AGAINST_ROBOT else -1
             directions.append(d)
             p_right = P_RIGHT if d > 0 else 1.0 - P_RIGHT
@@ -148,7 +158,7 @@ def draw_doorway_humans(rng: np.random.Generator, n_humans: int) -> dict:
             # products in the original's order, so the scenes agree to the last bit
             start = (
                 float(rng.random()) * 0.5 * side * (CORRIDOR_WIDTH - r * 2),
-                float(rng.random()) * 0.25 * d * ROBOT_CIRCLE_RADIUS * (height - r * 2),
+                float(rng.random()) * 0.25 * d * circle_radius * (height - r * 2),
             )
             if (
                 near_any(start, [robot], r + ROBOT_RADIUS + DISCOMFORT_DISTANCE)
@@ -159,7 +169,7 @@ def draw_doorway_humans(rng: np.random.Generator, n_humans: int) -> dict:
                 continue
             goal = (
                 float(rng.random()) * 0.5 * cross * (CORRIDOR_WIDTH - r * 2),
-                float(rng.random()) * 0.5 * -d * ROBOT_CIRCLE_RADIUS * (height - r * 2),
+                float(rng.random()) * 0.5 * -d * circle_radius * (height - r * 2),
             )
             if (
                 near_any(goal, [robot_goal], r + ROBOT_RADIUS)
@@ -185,24 +195,29 @@ def draw_doorway_humans(rng: np.random.Generator, n_humans: int) -> dict:
     }
 
 
-def generate_doorway(seed: int, n_humans: int) -> Scenario:
-    """Doorway scenario from `seed` (``numpy.random.default_rng(seed)``) by the paper's rule."""
+def generate_doorway(seed: int, n_humans: int, *, circle_radius: float = ROBOT_CIRCLE_RADIUS,
+                     human_radius: float = HUMAN_RADIUS, human_speed: float | None = None,
+                     family: str = "doorway") -> Scenario:
+    """Doorway scenario from `seed` (``numpy.random.default_rng(seed)``) by the paper's rule;
+    the keywords as in `draw_doorway_humans` (defaults: the paper's test scenes), `family`
+    names the scenario and goes to its meta."""
     if isinstance(n_humans, bool) or not isinstance(n_humans, int | np.integer) or n_humans < 0:
         raise ConfigError(f"n_humans must be a non-negative integer, got {n_humans!r}")
     n_humans = int(n_humans)
-    draw = draw_doorway_humans(np.random.default_rng(seed), n_humans)
+    draw = draw_doorway_humans(np.random.default_rng(seed), n_humans, circle_radius=circle_radius,
+                               human_radius=human_radius, human_speed=human_speed)
     segments, kinds = doorway_walls()
     door = np.array([[0.0, DOOR_Y]])
     points = np.vstack([draw["starts"], draw["goals"]])
     return Scenario(
-        name=f"doorway-n{n_humans}-seed{seed}",
-        robot_start=DOORWAY_ROBOT_START,
+        name=f"{family}-n{n_humans}-seed{seed}",
+        robot_start=(0.0, -circle_radius),
         robot_heading=ROBOT_START_HEADING,
-        robot_goal=DOORWAY_ROBOT_GOAL,
+        robot_goal=(0.0, circle_radius),
         human_starts=draw["starts"],
         human_goals=draw["goals"],
         human_speeds=draw["speeds"],
-        human_radii=np.full(n_humans, HUMAN_RADIUS),
+        human_radii=np.full(n_humans, human_radius),
         human_waypoints=tuple(door for _ in range(n_humans)),
         obstacles=segments,
         obstacle_kinds=kinds,
@@ -212,5 +227,5 @@ def generate_doorway(seed: int, n_humans: int) -> Scenario:
         preferred_velocity_rule="native",
         human_head_start_steps=HEAD_START_STEPS,
         seed=seed,
-        meta={"family": "doorway"},
+        meta={"family": family},
     )

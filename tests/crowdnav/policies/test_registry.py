@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 from crowdnav.planners import PRESETS
@@ -9,6 +11,7 @@ from crowdnav.policies import (
     BASELINES,
     PLANNERS,
     POLICY_NAMES,
+    RL_POLICIES,
     TRIVIAL,
     FunctionPolicy,
     PlannerPolicy,
@@ -22,7 +25,13 @@ from crowdnav.sim.errors import ConfigError
 
 from .helpers import doorway_actions, observation
 
-CHEAP = BASELINES + TRIVIAL
+try:  # the RL baselines need the [rl] extra
+    import stable_baselines3  # noqa: F401
+    import torch  # noqa: F401
+
+    CHEAP = BASELINES + TRIVIAL
+except ImportError:
+    CHEAP = tuple(b for b in BASELINES if b not in RL_POLICIES) + TRIVIAL
 LIMITS = UnicycleLimits()
 
 
@@ -33,8 +42,8 @@ def test_registry_names_cover_planners_baselines_and_trivial_policies():
 
 
 def test_unknown_policy_name_is_named_in_the_error():
-    with pytest.raises(ConfigError, match="'sarl'"):
-        make_policy("sarl")
+    with pytest.raises(ConfigError, match="'ppo'"):
+        make_policy("ppo")
     with pytest.raises(ConfigError, match="takes no options"):
         make_policy("stand_still", speed=1.0)
 
@@ -121,3 +130,18 @@ def test_zero_and_many_humans(name, n):
     v, w = make_policy(name).act(obs)
     assert np.isfinite(v) and np.isfinite(w)
     assert LIMITS.v_min <= v <= LIMITS.v_max and abs(w) <= LIMITS.w_max
+
+
+@pytest.mark.parametrize("name", RL_POLICIES)
+def test_rl_policies_without_torch_say_to_install_the_extra(name, monkeypatch):
+    monkeypatch.setitem(sys.modules, "torch", None)  # `import torch` now fails
+    with pytest.raises(ConfigError, match=r"needs PyTorch.*\[rl\]"):
+        make_policy(name)
+
+
+def test_cli_train_without_torch_exits_2(monkeypatch, capsys):
+    from crowdnav.cli import main
+
+    monkeypatch.setitem(sys.modules, "torch", None)
+    assert main(["train", "--policy", "sarl", "--humans", "3"]) == 2
+    assert '.[rl]' in capsys.readouterr().err
