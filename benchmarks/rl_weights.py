@@ -7,9 +7,12 @@ their training curves.
 
 ``ship`` copies each run's ``model.pt`` to ``crowdnav/policies/weights/{policy}_n{N}.pt`` with a
 JSON sidecar (command, seed, timesteps, training times, validation results: from the run's
-``train.json``). ``outcomes`` runs every shipped model on the first doorway validation scenes
-and writes ``weights/val_outcomes.json``, which the test suite reproduces exactly. ``plot``
-draws the validation success at each checkpoint and the training episodes' success.
+``train.json``). A run stopped before its end (no final validation in ``train.json``) ships its
+validation-selected checkpoint so far (``checkpoints/model_{step}.pt``, marked ``"partial"``),
+measured here on the whole validation split. ``outcomes`` runs every shipped model on the first
+doorway validation scenes and writes ``weights/val_outcomes.json``, which the test suite
+reproduces exactly. ``plot`` draws the validation success at each checkpoint and the training
+episodes' success.
 """
 
 from __future__ import annotations
@@ -35,12 +38,24 @@ def ship(runs: list[Path]) -> None:
         record = json.loads((run / "train.json").read_text())
         cfg = record["config"]
         name = f"{cfg['policy']}_n{cfg['humans']}"
-        shutil.copyfile(run / "model.pt", WEIGHTS_DIR / f"{name}.pt")
+        partial = "validation" not in record
+        if partial:  # stopped early: its best checkpoint so far, validated here
+            step = record["best"]["timesteps"]
+            shutil.copyfile(run / "checkpoints" / f"model_{step}.pt", WEIGHTS_DIR / f"{name}.pt")
+            torch.set_num_threads(1)
+            policy = make_policy(cfg["policy"], weights=WEIGHTS_DIR / f"{name}.pt")
+            result = evaluate(policy, cfg["humans"], range(100), cfg["sim"])
+            record["validation"] = {"split": f"doorway-n{cfg['humans']}-val", "sim": cfg["sim"],
+                                    **summary(result)}
+            record["selected_timesteps"] = step
+        else:
+            shutil.copyfile(run / "model.pt", WEIGHTS_DIR / f"{name}.pt")
         seconds = record["training_seconds"]
         sidecar = {
             "policy": cfg["policy"], "humans": cfg["humans"], "command": record["command"],
             "seed": cfg["seed"], "family": cfg["family"], "sim": cfg["sim"],
-            "timesteps": record["timesteps_done"],
+            "timesteps": record["timesteps_done"], "partial": partial,
+            "selected_timesteps": record.get("selected_timesteps", record["timesteps_done"]),
             "training_seconds": {**seconds, "total": seconds["imitation"] + seconds["dqn"]},
             "imitation": record.get("imitation"), "validation": record.get("validation"),
             "curve": record.get("curve"), "config": cfg,

@@ -25,8 +25,15 @@ with ORCA humans and the 90 s time limit. One model per number of humans.
 A run writes to its output folder: ``checkpoint.zip`` and ``replay_buffer.pkl`` (SB3; a run
 with the same folder resumes from them), ``il.pt`` (the imitation-learning network; kept, so a
 resumed run skips that stage), ``model.pt`` (the value network, `value_rl.save_network`),
-``episodes.csv`` (every training episode), ``curve.csv`` (validation success at each
-checkpoint) and ``train.json`` (command, seed, timesteps, times, validation outcomes).
+``episodes.csv`` (every training episode), ``checkpoints/model_{step}.pt`` (the value network at
+each validation point), ``last.pt`` (the network after the last step) and ``train.json``
+(command, seed, timesteps, times, the validation curve, the final validation).
+
+``model.pt`` is the validation-selected network: of the checkpoints (the imitation-learning
+network included) the one with the most successes on the first `eval_episodes` validation
+scenes, then the fewest episodes with a collision, then the latest (a long DQN run can
+collapse: one of ours learnt to wait at the start for good); with `eval_episodes` 0 it is the
+last network.
 """
 
 from __future__ import annotations
@@ -71,6 +78,7 @@ from .value_rl import (
     ValueDQN,
     ValueRLPolicy,
     current_value,
+    load_network,
     make_network,
     save_network,
     step_gamma,
@@ -421,7 +429,8 @@ class Trainer:
         if cfg.eval_episodes:
             val = summary(evaluate(_NetPolicy(net.eval(), cfg.policy), cfg.humans,
                                    range(cfg.eval_episodes), cfg.sim))
-            self.record["curve"] = [{"timesteps": 0, **val}]
+            self.record.pop("curve", None)
+            self._candidate(net, 0, val)
             self.echo(f"imitation: validation success {val['success_rate']:.2f} "
                       f"on {cfg.eval_episodes} scenes")
         self._save_record()
@@ -505,11 +514,22 @@ class Trainer:
             val = summary(evaluate(_NetPolicy(net, self.cfg.policy), self.cfg.humans,
                                    range(self.cfg.eval_episodes), self.cfg.sim))
             net.train()
-            self.record.setdefault("curve", []).append(
-                {"timesteps": int(model.num_timesteps), **val})
+            self._candidate(net, int(model.num_timesteps), val)
             self.echo(f"checkpoint at step {model.num_timesteps}: validation success "
                       f"{val['success_rate']:.2f} on {self.cfg.eval_episodes} scenes")
         self._save_record()
+
+    def _candidate(self, net, step: int, val: dict) -> None:
+        """A validation point of the curve; its network is kept as ``checkpoints/model_{step}.pt``
+        and becomes the run's ``best`` if it ranks higher: more successes, then fewer episodes
+        with a collision, then the later step."""
+        self.record.setdefault("curve", []).append({"timesteps": step, **val})
+        (self.out / "checkpoints").mkdir(exist_ok=True)
+        save_network(net, self.out / "checkpoints" / f"model_{step}.pt")
+        rank = lambda p: (p["success_rate"], -p["collision_rate"], p["timesteps"])
+        best = self.record.get("best")
+        if best is None or rank({"timesteps": step, **val}) >= rank(best):
+            self.record["best"] = {"timesteps": step, **val}
 
     def run(self) -> dict:
         torch.set_num_threads(1)  # small networks: threads cost more than they give
@@ -517,9 +537,16 @@ class Trainer:
         il_net = self.imitation()
         model = self.dqn(il_net)
         net = model.q_net.features_extractor.net.eval()
+        save_network(net, self.out / "last.pt")
+        best = self.record.get("best")
+        if best is not None:  # the validation-selected checkpoint (see `_candidate`)
+            net = load_network(self.out / "checkpoints" / f"model_{best['timesteps']}.pt")
+            self.echo(f"selected the checkpoint of step {best['timesteps']} (validation "
+                      f"success {best['success_rate']:.2f} on {self.cfg.eval_episodes} scenes)")
+        self.record["selected_timesteps"] = (best or {}).get("timesteps", int(model.num_timesteps))
         meta = {"policy": self.cfg.policy, "humans": self.cfg.humans, "seed": self.cfg.seed,
                 "timesteps": self.cfg.timesteps, "family": self.cfg.family,
-                "command": self.command}
+                "command": self.command, "selected_timesteps": self.record["selected_timesteps"]}
         save_network(net, self.out / "model.pt", meta)
         if self.cfg.final_eval_episodes:
             t0 = time.perf_counter()

@@ -159,6 +159,6 @@ def test_shipped_weights_reproduce_the_recorded_validation_outcomes(model):
     kind, n = model.split("_n")
     policy = make_policy(kind, weights=WEIGHTS_DIR / f"{model}.pt")
     got = evaluate(policy, int(n), record["scenarios"])
-    keys = ("scenario", "success", "collision", "time")
-    assert [{k: o[k] for k in keys} for o in got] == [{k: o[k] for k in keys}
-                                                       for o in record["outcomes"]]
+    assert len(got) == 20
+    # success, collision, navigation time, collision steps and episode length, scene by scene
+    assert got == record["outcomes"]

@@ -44,6 +44,13 @@ def test_tiny_run_end_to_end_is_fast_and_writes_everything(tmp_path):
     assert saved["imitation"]["successful"] >= 1
     assert [p["timesteps"] for p in saved["curve"]] == [0, 60, 120]
     assert saved["validation"]["episodes"] == 1
+    # model.pt is the validation-selected checkpoint, last.pt the network after the last step
+    step = saved["selected_timesteps"]
+    assert step == saved["best"]["timesteps"] and step in (0, 60, 120)
+    best = _weights(tmp_path / "checkpoints" / f"model_{step}.pt")
+    shipped = _weights(tmp_path / "model.pt")
+    assert all(torch.equal(best[k], shipped[k]) for k in best)
+    assert (tmp_path / "last.pt").is_file()
     # the result is a working policy
     policy = make_policy("sarl", weights=tmp_path / "model.pt")
     env = training_env("doorway", 3)
