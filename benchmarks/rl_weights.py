@@ -85,10 +85,13 @@ def plot(runs: list[Path], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    used: set[str] = set()
     for run in runs:
         record = json.loads((run / "train.json").read_text())
         cfg = record["config"]
         label = f"{cfg['policy'].upper()} N={cfg['humans']}"
+        label = f"{label} ({run.name})" if label in used else label  # two runs of one model
+        used.add(label)
         curve = record.get("curve", [])
         line, = ax1.plot([p["timesteps"] for p in curve], [p["success_rate"] for p in curve],
                          marker="o", ms=3, label=label)
