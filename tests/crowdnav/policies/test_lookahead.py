@@ -16,6 +16,7 @@ from crowdnav.policies.lookahead import (
     flat_size,
     human_states,
     split_flat,
+    step_reward,
 )
 from crowdnav.sim import CrowdNavEnv
 from crowdnav.sim.observation import Observation
@@ -59,10 +60,8 @@ def test_next_robot_states_are_the_simulators(scenario):
 
 
 def test_lookahead_rewards_equal_the_training_rewards_without_humans_nearby():
-    """No human near: the lookahead's r(s, a) is the reward the step really gets, wall contact
-    and goal progress included (the robot starts against the door)."""
-    from crowdnav.policies.training import step_reward  # needs torch only through its imports
-
+    """No human: the lookahead's r(s, a) is the reward the step really gets, wall contacts
+    and goal progress included (the robot has driven up to the door)."""
     env = CrowdNavEnv("doorway", humans=0, split="val")
     obs, _ = env.reset(options={"scenario": 0})
     for _ in range(8):
