@@ -7,9 +7,9 @@ As the original SICNav code (``RL_nav``, its configs):
    parameters; safety space `TrainConfig.il_safety_space`, 0 m: the original's config says
    0.15 m, but its code applies it only when the robot is invisible to the humans, and its
    robot is visible; with 0.15 m on every radius our ORCA robot fails 7 of 10 doorway training
-   scenes, with 0 none of 10); the states of the
-   successful ones, each with its discounted return (gamma_bar per step) as the value target,
-   fit V by MSE (SGD with momentum 0.9, lr 0.01, batch 100, `il_epochs` epochs).
+   scenes, with 0 none of 10); the states of the successful ones, each with its discounted
+   return (gamma_bar per step) as the value target, fit V by MSE (SGD with momentum 0.9,
+   lr 0.01, batch 100, `il_epochs` epochs).
 2. DQN (SB3): the Q-values are the one-step lookahead of `crowdnav.policies.lookahead`,
    V is trained on the TD error V(s) vs r + gamma_bar V_target(s'); lr 5e-4, buffer 10,000,
    batch 32, a gradient step every 4 steps, epsilon 0.05 throughout (exploration fraction 0),
@@ -20,7 +20,8 @@ As the original SICNav code (``RL_nav``, its configs):
 Training scenario families (`TRAIN_FAMILIES`): "doorway" (the doorway family's train split:
 the paper's test layout and rule with held-out seeds) and "original" (the original code's
 training layout: the same doorway with R = 1.0, human radius 0.35, preferred speed 1.5). Both
-with ORCA humans and the 90 s time limit. One model per number of humans.
+with the 90 s time limit and the humans of `TrainConfig.sim` (ORCA by default, as the paper).
+One model per number of humans.
 
 A run writes to its output folder: ``checkpoint.zip`` and ``replay_buffer.pkl`` (SB3; a run
 with the same folder resumes from them), ``il.pt`` (the imitation-learning network; kept, so a
