@@ -64,8 +64,7 @@ nav:
       - Baselines: baselines.md
   - Simulator: simulator.md
   - Benchmark runner: benchmark.md
-  # - Results: results.md  (once benchmarks/results_page.py has written it; then link it from
-  #   benchmark.md again)
+  - Results (partial): results.md
   - Prediction (ETH/UCY): prediction.md
   - Design notes: design-notes.md
   - API reference:
