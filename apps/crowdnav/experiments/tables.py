@@ -28,7 +28,7 @@ from .store import METRIC_COLUMNS
 
 POLICY_LABELS = {
     "sicnav-p": "SICNav-p", "sicnav-np": "SICNav-np", "mpc-cvmm": "MPC-CVMM",
-    "orca": "ORCA (holonomic)", "sarl": "SARL", "rgl": "RGL", "dwa": "DWA",
+    "orca": "ORCA robot (unicycle-mapped)", "sarl": "SARL", "rgl": "RGL", "dwa": "DWA",
 }  # fmt: skip
 """Display names, in the paper's row order; other policies follow by name."""
 SIM_LABELS = {"orca": "ORCA humans", "sfm": "SFM humans"}
