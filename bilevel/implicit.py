@@ -67,7 +67,7 @@ from .kernels import _group_by_function, _kernel_derivatives, _selection, compil
 from .lower_level import ConvexLowerLevel
 from .mpcc import MPCC
 from .problem import BilevelProblem
-from .reformulations.base import typed_option
+from .reformulations.base import check_numbers, typed_option
 from .symbols import casadi_name, finite_vector
 
 HESSIANS = ("gauss_newton", "second_order")
@@ -113,18 +113,10 @@ class ImplicitOptions:
         for f in fields(self):
             object.__setattr__(self, f.name, typed_option(
                 f"ImplicitOptions.{f.name}", getattr(self, f.name), f.type, OptionError))
-        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
-            raise OptionError(f"ImplicitOptions.max_iter = {self.max_iter!r} (an integer >= 1)")
-        if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
-            raise OptionError(
-                f"ImplicitOptions.max_backtracks = {self.max_backtracks!r} (an integer >= 0)")
-        for name in ("tol", "dual_tol", "qp_tol", "active_tol"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise OptionError(f"ImplicitOptions.{name} = {v!r} (a finite number > 0)")
-        if not (np.isfinite(self.regularization) and self.regularization >= 0):
-            raise OptionError(
-                f"ImplicitOptions.regularization = {self.regularization!r} (a number >= 0)")
+        check_numbers("ImplicitOptions", self, error=OptionError,
+                      counts={"max_iter": 1, "max_backtracks": 0},
+                      positive=("tol", "dual_tol", "qp_tol", "active_tol"),
+                      nonnegative=("regularization",))
         if self.hessian not in HESSIANS:
             raise OptionError(f"ImplicitOptions.hessian = {self.hessian!r}; available: "
                               f"{list(HESSIANS)}")

@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from .backends import kernel_derivatives
 from .errors import OptionError
 from .fast_eval import BufferedFunction
-from .reformulations.base import RelaxedNLP, typed_option
+from .reformulations.base import RelaxedNLP, check_numbers, typed_option
 from .symbols import casadi_name
 
 THETA_CAP = 1.0
@@ -85,19 +85,9 @@ class RealTimeOptions:
         for f in fields(self):  # frozen: set the checked, converted value directly
             object.__setattr__(self, f.name, typed_option(
                 f"RealTimeOptions.{f.name}", getattr(self, f.name), f.type, OptionError))
-        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
-            raise OptionError(f"RealTimeOptions.max_iter = {self.max_iter!r} (an integer >= 1)")
-        for name in ("max_backtracks", "rebranch_rounds"):
-            v = getattr(self, name)
-            if int(v) != v or v < 0:
-                raise OptionError(f"RealTimeOptions.{name} = {v!r} (an integer >= 0)")
-        for name in ("tol", "dual_tol", "qp_tol"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise OptionError(f"RealTimeOptions.{name} = {v!r} (a finite number > 0)")
-        if not (np.isfinite(self.regularization) and self.regularization >= 0):
-            raise OptionError(
-                f"RealTimeOptions.regularization = {self.regularization!r} (a number >= 0)")
+        check_numbers("RealTimeOptions", self, error=OptionError,
+                      counts={"max_iter": 1, "max_backtracks": 0, "rebranch_rounds": 0},
+                      positive=("tol", "dual_tol", "qp_tol"), nonnegative=("regularization",))
         if self.qp_solver not in REALTIME_QP_SOLVERS:
             raise OptionError(f"RealTimeOptions.qp_solver = {self.qp_solver!r}; available: "
                               f"{list(REALTIME_QP_SOLVERS)}")

@@ -57,6 +57,26 @@ def typed_option(name: str, value: object, annotation: object,
     return value
 
 
+def check_numbers(owner: str, options: object, *, counts: dict[str, int] | None = None,
+                  positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = (),
+                  error: type[Exception] = DeclarationError) -> None:
+    """Range checks of an options object's fields, `error` naming ``owner.field`` and the value:
+    `counts` are integers >= their bound, `positive` finite numbers > 0, `nonnegative`
+    finite numbers >= 0."""
+    for name, low in (counts or {}).items():
+        v = getattr(options, name)
+        if int(v) != v or v < low:
+            raise error(f"{owner}.{name} = {v!r} (an integer >= {low})")
+    for name in positive:
+        v = getattr(options, name)
+        if not (np.isfinite(v) and v > 0):
+            raise error(f"{owner}.{name} = {v!r} (a finite number > 0)")
+    for name in nonnegative:
+        v = getattr(options, name)
+        if not (np.isfinite(v) and v >= 0):
+            raise error(f"{owner}.{name} = {v!r} (a number >= 0)")
+
+
 def _from_text(name: str, text: str, annotation: object) -> object:
     kind = _type_name(annotation)
     value: object = text
