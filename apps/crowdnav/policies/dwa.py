@@ -52,6 +52,11 @@ from crowdnav.sim.validation import require_choice, require_positive
 from .base import Obs, PolicyError, command, observe
 
 PREDICTIONS = ("static", "cv")
+DIST_MEASURES = ("free", "centre")
+"""``DWAParams.dist_measure``: "free" (the default), the arc length to the first hit, Fox et
+al.'s dist; "centre", the original SICNav code's centre distance from the current position."""
+APPROACH_EPS = 1e-9
+"""A state approaches an obstacle when its gap is this much smaller than the previous state's."""
 HUMAN_CLEARANCE = 0.01
 """Extra distance (m) beyond r + r_h at which an arc hits a human (the original's)."""
 SEGMENT_CLEARANCE = 0.02
@@ -83,6 +88,10 @@ class DWAParams:
     """Arcs stop this close to the goal (the original: half the robot radius)."""
     unstuck_yaw_rate: float = 1.04
     prediction: str = "static"
+    dist_measure: str = "free"
+    """How ``dist`` measures an arc (`DIST_MEASURES`): "free", the arc length the robot travels
+    before its first hit (Fox, Burgard and Thrun 1997), or "centre", the original SICNav code's
+    distance from the current position to the hit obstacle's centre (see the module docstring)."""
 
     def __post_init__(self) -> None:
         for name in ("horizon", "dt", "v_max", "v_resolution", "yaw_rate_max",
@@ -98,6 +107,7 @@ class DWAParams:
         if round(self.horizon / self.dt) < 1:
             raise PolicyError(f"horizon must be at least one dt={self.dt}, got {self.horizon!r}")
         require_choice("prediction", self.prediction, PREDICTIONS)
+        require_choice("dist_measure", self.dist_measure, DIST_MEASURES)
 
     @property
     def steps(self) -> int:
@@ -174,6 +184,28 @@ def arcs(pose: np.ndarray, speeds: np.ndarray, yaw_rates: np.ndarray, dt: float,
     return out
 
 
+def free_distance(gap: np.ndarray, reach: np.ndarray | float, in_arc: np.ndarray,
+                  step: np.ndarray) -> np.ndarray:
+    """The "free" ``dist`` (V, W): the arc length travelled before the first hit, inf if none.
+
+    gap (V, W, K + 1, M): the robot's centre distance to M obstacles at each state; reach
+    (M,) or scalar: the hit distance; in_arc (V, W, K + 1): states inside the arc; step (V, 1):
+    the arc length between two states. State k >= 1 hits an obstacle when its gap is below
+    reach and it approaches it (gap smaller than at state k - 1), so an arc leaving, or
+    keeping its distance to, an obstacle the robot is already near is not stopped by it. The
+    hit point is interpolated linearly between states k - 1 and k (where the gap crosses
+    reach; state k - 1 itself when it is already within reach).
+    """
+    before, after = gap[..., :-1, :], gap[..., 1:, :]  # states k - 1 and k, k = 1..K
+    hit = (after < reach) & (after < before - APPROACH_EPS) & in_arc[..., 1:, None]
+    first = hit.argmax(axis=-2)  # (V, W, M): k - 1 of the first hit
+    g0 = np.take_along_axis(before, first[..., None, :], axis=-2)[..., 0, :]
+    g1 = np.take_along_axis(after, first[..., None, :], axis=-2)[..., 0, :]
+    frac = np.clip((g0 - reach) / np.where(g0 > g1, g0 - g1, 1.0), 0.0, 1.0)
+    travelled = np.where(hit.any(axis=-2), (first + frac) * step[..., None], np.inf)
+    return travelled.min(axis=-1)
+
+
 def evaluate(o: Observation, params: DWAParams | None = None,
              limits: UnicycleLimits | None = None) -> DWADecision:
     """Score every arc of the dynamic window and choose (see the module docstring)."""
@@ -193,21 +225,31 @@ def evaluate(o: Observation, params: DWAParams | None = None,
     in_arc = np.arange(K + 1) <= ends[..., None]  # (V, W, K+1)
     dist = np.full(ends.shape, p.max_d)
     start = o.robot_position
+    step = np.abs(speeds)[:, None] * p.dt  # (V, 1): arc length per state
     if o.n_humans:
         t = np.arange(K + 1)[:, None, None] * p.dt
         vel = o.human_velocities if p.prediction == "cv" else np.zeros_like(o.human_velocities)
         humans = o.human_positions[None] + t * vel[None]  # (K+1, N, 2)
         gap = np.linalg.norm(pts[..., None, :] - humans, axis=-1)  # (V, W, K+1, N)
-        hit = (gap < o.robot_radius + o.human_radii + HUMAN_CLEARANCE) & in_arc[..., None]
-        to_human = np.linalg.norm(humans - start, axis=-1)  # (K+1, N)
-        d = np.where(hit, to_human, np.inf).min(axis=(-2, -1))
+        reach = o.robot_radius + o.human_radii + HUMAN_CLEARANCE  # (N,)
+        if p.dist_measure == "free":
+            d = free_distance(gap, reach, in_arc, step)
+        else:
+            hit = (gap < reach) & in_arc[..., None]
+            to_human = np.linalg.norm(humans - start, axis=-1)  # (K+1, N)
+            d = np.where(hit, to_human, np.inf).min(axis=(-2, -1))
         dist = np.minimum(dist, d)
     if o.obstacles.shape[0]:
         segs = o.obstacles.reshape(-1, 2, 2)
         gap = point_segment_distance(pts, segs).reshape(*pts.shape[:-1], -1)  # (V, W, K+1, S)
-        hit = (gap < o.robot_radius + SEGMENT_CLEARANCE) & in_arc[..., None]
-        to_seg = point_segment_distance(start, segs)[0]  # (S,)
-        dist = np.minimum(dist, np.where(hit, to_seg, np.inf).min(axis=(-2, -1)))
+        reach = o.robot_radius + SEGMENT_CLEARANCE
+        if p.dist_measure == "free":
+            d = free_distance(gap, reach, in_arc, step)
+        else:
+            hit = (gap < reach) & in_arc[..., None]
+            to_seg = point_segment_distance(start, segs)[0]  # (S,)
+            d = np.where(hit, to_seg, np.inf).min(axis=(-2, -1))
+        dist = np.minimum(dist, d)
     last = np.take_along_axis(traj, ends[..., None, None], axis=2)[..., 0, :]  # (V, W, 3)
     bearing = np.arctan2(goal[1] - last[..., 1], goal[0] - last[..., 0]) - last[..., 2]
     heading = math.pi - np.abs(np.arctan2(np.sin(bearing), np.cos(bearing)))

@@ -49,8 +49,18 @@ def _seg_dist(px, py, seg):
     return math.hypot(px - ax - lam * ex, py - ay - lam * ey)
 
 
+def _free(gap, reach, step):
+    """Arc length to the first state k >= 1 within reach that approaches (gap[k] < gap[k-1])."""
+    for k in range(1, len(gap)):
+        g0, g1 = gap[k - 1], gap[k]
+        if g1 < reach and g1 < g0 - 1e-9:
+            return step * (k - 1 + min(1.0, max(0.0, (g0 - reach) / (g0 - g1))))
+    return math.inf
+
+
 def reference(obs, p=P):
-    """(speeds, yaw rates, dist, heading, admissible) by loops over arcs, states and obstacles."""
+    """(speeds, yaw rates, dist, heading, admissible) by loops over arcs, states and obstacles,
+    with p's dist measure."""
     o = Observation.from_dict(obs)
     v0, w0 = o.robot_command
     lim = UnicycleLimits()
@@ -67,7 +77,15 @@ def reference(obs, p=P):
         for j, w in enumerate(rates):
             states = _arc(x0, y0, o.robot_heading, v, w, o.robot_goal, p)
             d = p.max_d
-            for x, y, _ in states:
+            if p.dist_measure == "free":
+                step = abs(v) * p.dt
+                for (hx, hy), rh in zip(o.human_positions, o.human_radii, strict=True):
+                    gap = [math.hypot(x - hx, y - hy) for x, y, _ in states]
+                    d = min(d, _free(gap, o.robot_radius + rh + 0.01, step))
+                for seg in o.obstacles:
+                    gap = [_seg_dist(x, y, seg) for x, y, _ in states]
+                    d = min(d, _free(gap, o.robot_radius + 0.02, step))
+            for x, y, _ in states if p.dist_measure == "centre" else ():
                 for (hx, hy), rh in zip(o.human_positions, o.human_radii, strict=True):
                     if math.hypot(x - hx, y - hy) < o.robot_radius + rh + 0.01:
                         d = min(d, math.hypot(x0 - hx, y0 - hy))
@@ -134,16 +152,17 @@ def test_constant_velocity_prediction_sees_a_crossing_human():
     assert cv.dist[-1, straight] < P.max_d
 
 
+@pytest.mark.parametrize("measure", ["centre", "free"])
 @pytest.mark.parametrize("seed", range(6))
-def test_scores_match_the_loop_reference(seed):
+def test_scores_match_the_loop_reference(seed, measure):
     rng = np.random.default_rng(seed)
     humans = rng.uniform([0.4, -1.5], [3.0, 1.5], (3, 2))
     obs = observation(position=(0.0, 0.0), heading=rng.uniform(-0.5, 0.5),
                       command=(rng.uniform(-0.5, 0.95), rng.uniform(-0.6, 0.6)),
                       goal=(rng.uniform(0.5, 4.0), rng.uniform(-2, 2)), humans=humans,
                       obstacles=[[(-1.0, -0.8), (4.0, -0.8)], [(1.0, 0.9), (1.0, 3.0)]])
-    d = decide(obs)
-    speeds, rates, dist, heading, ok = reference(obs)
+    d = decide(obs, dist_measure=measure)
+    speeds, rates, dist, heading, ok = reference(obs, DWAParams(dist_measure=measure))
     np.testing.assert_allclose(d.speeds, speeds, atol=1e-12)
     np.testing.assert_allclose(d.yaw_rates, rates, atol=1e-12)
     np.testing.assert_allclose(d.dist, dist, atol=1e-9)
@@ -169,17 +188,60 @@ def test_cost_formula_on_one_arc_by_hand():
 def test_admissibility_rule_on_a_close_human():
     # a human 0.57 m ahead-left (not touching: > r + r_h + 0.01): every arc hits it, dist 0.57,
     # so v must be <= sqrt(2 * 0.57 * 0.5) = 0.755: the window [0.775, 0.95] is too fast ...
-    fast = decide(observation(command=(0.9, 0.0), humans=[(0.3, 0.4845)]))
+    fast = decide(observation(command=(0.9, 0.0), humans=[(0.3, 0.4845)]), dist_measure="centre")
     assert np.allclose(fast.dist, 0.57, atol=1e-3) and not fast.admissible.any()
     assert fast.reason == "no_admissible_arc"
     # ... while from 0.6 m/s the window [0.475, 0.725] is slow enough, and |w| <= 1.09 always
-    slow = decide(observation(command=(0.6, 0.0), humans=[(0.3, 0.4845)]))
+    slow = decide(observation(command=(0.6, 0.0), humans=[(0.3, 0.4845)]), dist_measure="centre")
     assert slow.admissible.all() and slow.reason == "arc"
+
+
+def test_free_distance_to_a_wall_straight_ahead_is_the_gap():
+    # w0 = 0.26 puts the first yaw-rate sample at 0: straight arcs of 0.94-1.56 m towards a wall
+    # 1 m ahead; the robot's edge plus the 0.02 clearance reaches it after 1 - 0.25 - 0.02 m
+    obs = observation(command=(0.5, 1.04 * 0.25), obstacles=[[(1.0, -2.0), (1.0, 2.0)]])
+    free, centre = decide(obs), decide(obs, dist_measure="centre")
+    assert free.yaw_rates[0] == 0.0
+    np.testing.assert_allclose(free.dist[:, 0], 1.0 - R - 0.02, atol=1e-12)
+    np.testing.assert_allclose(centre.dist[:, 0], 1.0)  # the original: the centre distance
+
+
+def test_free_distance_to_a_human_straight_ahead_is_the_gap():
+    # a standing human 1.8 m ahead, straight arcs of 1.94-2.375 m
+    obs = observation(command=(0.9, 1.04 * 0.25), humans=[(1.8, 0.0)])
+    free, centre = decide(obs), decide(obs, dist_measure="centre")
+    assert free.yaw_rates[0] == 0.0
+    np.testing.assert_allclose(free.dist[:, 0], 1.8 - R - RH - 0.01, atol=1e-12)
+    np.testing.assert_allclose(centre.dist[:, 0], 1.8)
+
+
+def test_free_distance_does_not_stop_arcs_leaving_a_near_wall():
+    # a wall 0.26 m to the right (inside r + 0.02, not touching): every arc hits it at its start,
+    # so the original gives all of them dist 0.26; the free measure stops only the right turns
+    obs = observation(command=(0.5, 0.0), obstacles=[[(-2.0, -0.26), (4.0, -0.26)]])
+    free, centre = decide(obs), decide(obs, dist_measure="centre")
+    np.testing.assert_allclose(centre.dist, 0.26)
+    left, right = free.yaw_rates > 0, free.yaw_rates < 0
+    assert left.any() and right.any()
+    assert (free.dist[:, left] == P.max_d).all() and free.admissible[:, left].all()
+    assert (free.dist[:, right] == 0.0).all() and not free.admissible[:, right].any()
+    assert free.command[1] > 0.0
+
+
+def test_free_distance_ignores_turning_in_place():
+    # forward-only: v = 0 turns in place next to a wall and an overlapping human; they do not
+    # approach either, so only the v = 0.1 arcs into the human are stopped
+    limits = UnicycleLimits(v_min=0.0)
+    obs = observation(command=(0.0, 0.0), humans=[(0.3, 0.0)],
+                      obstacles=[[(-2.0, -0.26), (4.0, -0.26)]])
+    d = decide(obs, limits=limits)
+    assert d.speeds[0] == 0.0 and (d.dist[0] == P.max_d).all()
+    assert (d.dist[1] < 0.1 * P.dt).all()
 
 
 def test_no_admissible_arc_stops_within_the_robot_limits():
     # a human on the robot's centre: dist 0 admits only w = 0 exactly, which is not sampled
-    d = decide(observation(command=(0.5, 0.0), humans=[(0.0, 0.0)]))
+    d = decide(observation(command=(0.5, 0.0), humans=[(0.0, 0.0)]), dist_measure="centre")
     assert not d.admissible.any() and d.reason == "no_admissible_arc"
     assert d.command == pytest.approx((0.5 - 1.5 * 0.25, 0.0))  # the robot's deceleration
 
@@ -188,9 +250,11 @@ def test_unstuck_rule_turns_in_place_only_when_stopped():
     # forward-only robot (v_min = 0): samples v in {0, 0.1}; an overlapping human (dist 0.005)
     # admits v <= 0.071, so the chosen speed is 0
     limits = UnicycleLimits(v_min=0.0)
-    stuck = decide(observation(command=(0.0, 0.0), humans=[(0.005, 0.0)]), limits=limits)
+    stuck = decide(observation(command=(0.0, 0.0), humans=[(0.005, 0.0)]), limits=limits,
+                   dist_measure="centre")
     assert stuck.reason == "unstuck" and stuck.command == (0.0, -1.04)
-    moving = decide(observation(command=(0.05, 0.0), humans=[(0.005, 0.0)]), limits=limits)
+    moving = decide(observation(command=(0.05, 0.0), humans=[(0.005, 0.0)]), limits=limits,
+                    dist_measure="centre")
     assert moving.reason == "arc" and moving.command[0] == 0.0 and moving.command[1] != -1.04
 
 
@@ -209,23 +273,27 @@ def test_arcs_stop_near_the_goal():
     assert d.ends[-1, straight] < P.steps and np.linalg.norm(end - [0.6, 0.0]) <= P.goal_stop
 
 
-WALL_TOUCHING = (3, 4)
-"""Scenes where the faithful DWA drives into a wall (a segment within r + 0.02 at the arc's
-start gives every arc the same dist, so the wall no longer discriminates; see docs/baselines.md)."""
-
-
-@pytest.mark.parametrize("scenario", [
-    pytest.param(i, marks=pytest.mark.xfail(strict=True, reason="known: drives into a wall"))
-    if i in WALL_TOUCHING else i for i in range(20)])
-def test_never_touches_a_wall_in_doorway_scenes(scenario):
+def _wall_contact_steps(policy, scenario):
     env = CrowdNavEnv("doorway", humans=3, split="test")
-    policy = DWAPolicy()
     obs, info = env.reset(options={"scenario": scenario})
+    touching = 0
     for _ in range(env.config.max_steps):
         obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
-        assert not info["wall_contacts"]["robot"]
+        touching += bool(info["wall_contacts"]["robot"])
         if terminated or truncated:
             break
+    return touching
+
+
+@pytest.mark.parametrize("scenario", range(20))
+def test_never_touches_a_wall_in_doorway_scenes(scenario):
+    assert _wall_contact_steps(DWAPolicy(), scenario) == 0
+
+
+def test_original_centre_distance_drives_into_a_wall():
+    # the original's rule: a segment within r + 0.02 at the arc's start gives every arc the
+    # same dist, so the wall no longer discriminates (docs/baselines.md)
+    assert _wall_contact_steps(DWAPolicy(dist_measure="centre"), 4) > 0
 
 
 def test_deterministic_with_prediction():
@@ -239,6 +307,8 @@ def test_bad_parameters_are_named():
         DWAPolicy(v_resolution=0.0)
     with pytest.raises(ValueError, match="prediction"):
         DWAPolicy(prediction="social")
+    with pytest.raises(ValueError, match="dist_measure"):
+        DWAPolicy(dist_measure="fox")
     with pytest.raises(PolicyError, match="unknown DWA parameter"):
         DWAPolicy(speed=1.0)
     with pytest.raises(PolicyError, match="params"):
