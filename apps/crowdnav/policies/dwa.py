@@ -1,5 +1,7 @@
 """Dynamic Window Approach (Fox, Burgard and Thrun 1997) on the unicycle, as the original SICNav
-code runs it (``sicnav/policy/dwa.py`` over its rewrite of PythonRobotics' DWA), vectorised.
+code runs it (``sicnav/policy/dwa.py`` over its rewrite of PythonRobotics' DWA), vectorised,
+with Fox et al.'s free distance along the arc as ``dist`` by default (the original's measure is
+``dist_measure="centre"``).
 
 Each decision:
 
@@ -13,12 +15,21 @@ Each decision:
    |w| < 0.01, as the original) for ``horizon`` s at ``dt``; an arc stops at its first state
    within ``goal_stop`` (0.125 m) of the goal.
 3. ``dist``: an arc *hits* a human when one of its states is within r + r_h + 0.01 of the
-   human, a wall segment when within r + 0.02. ``dist`` is the smallest distance from the
-   robot's current position to a hit obstacle (a human's centre, a segment's closest point;
-   the original's measure), capped at ``max_d`` = 2.0 (also when nothing is hit). With
-   ``prediction="cv"`` the humans move at their observed velocities along the arc and the
-   distance is to the human where the arc hits it; the default ("static") keeps them where
-   they are, as the original.
+   human, a wall segment when within r + 0.02. ``dist`` is capped at ``max_d`` = 2.0 (also
+   when nothing is hit) and measured by ``dist_measure``:
+
+   - "free" (the default; Fox et al.'s dist, the distance the robot can travel on the arc
+     before it hits an obstacle): the arc length to the first state k >= 1 that is within
+     the hit distance *and approaches* the obstacle (nearer than state k - 1), interpolated
+     linearly between states k - 1 and k to where the gap crosses the hit distance (0 when
+     state k - 1 is already within it). An arc leaving an obstacle the robot is near, or
+     keeping its distance (turning in place), is not stopped by it.
+   - "centre" (the original's measure): the smallest distance from the robot's current
+     position to a hit obstacle (a human's centre, a segment's closest point), states k >= 0.
+
+   With ``prediction="cv"`` the humans move at their observed velocities along the arc (the
+   "centre" distance is to the human where the arc hits it); the default ("static") keeps
+   them where they are, as the original.
 4. Admissible iff v <= sqrt(2 dist acceleration) and |w| <= sqrt(2 dist yaw_acceleration)
    (the robot can stop before the obstacle). The chosen arc maximises
    ``0.5 heading / pi + 2 dist / max_d + v / 1.0``, heading = pi - |bearing error to the
@@ -27,7 +38,11 @@ Each decision:
    chosen speed and the current one are both below 0.01 m/s, turn at w = -1.04 rad/s to get
    unstuck (the original's rule, after a chosen arc only).
 
-Differences from the original, on purpose: the current (v, w) is the last applied command
+Differences from the original, on purpose: ``dist`` is by default the free distance along the
+arc (``dist_measure="free"``); the original's centre distance from the current position
+(``"centre"``, the paper's DWA) lets a wall hit stay admissible while v <= sqrt(2 dist a), and
+a wall within r + 0.02 at the arc's start gives every arc the same dist, so the robot drives
+into walls (docs/baselines.md); the current (v, w) is the last applied command
 (signed; the original uses the unsigned measured speed, wrong while reversing); the window is
 intersected with the robot's limits (the original's box is 1.0 m/s, the robot's 0.95); the
 admissibility test uses |w| (the original compares the signed w, so every right turn passed);
@@ -56,7 +71,11 @@ DIST_MEASURES = ("free", "centre")
 """``DWAParams.dist_measure``: "free" (the default), the arc length to the first hit, Fox et
 al.'s dist; "centre", the original SICNav code's centre distance from the current position."""
 APPROACH_EPS = 1e-9
-"""A state approaches an obstacle when its gap is this much smaller than the previous state's."""
+"""A point approaches an obstacle when its gap is this much smaller than the previous point's."""
+FREE_SUBSTEPS = 2
+"""The "free" measure checks the arc at this many points per step (the states and the chords'
+midpoints): at 0.95 m/s the states are 0.24 m apart, and a robot passing a wall's corner between
+two states can come 0.03 m nearer than at either, more than the 0.02 clearance."""
 HUMAN_CLEARANCE = 0.01
 """Extra distance (m) beyond r + r_h at which an arc hits a human (the original's)."""
 SEGMENT_CLEARANCE = 0.02
@@ -67,7 +86,8 @@ STUCK_SPEED = 0.01
 
 @dataclass(frozen=True)
 class DWAParams:
-    """The original SICNav DWA configuration (``[dwa]`` of its policy.config and dwa.py)."""
+    """The original SICNav DWA configuration (``[dwa]`` of its policy.config and dwa.py), with
+    the free distance measure by default (``dist_measure="centre"`` for the original's)."""
 
     horizon: float = 2.5
     dt: float = DT
@@ -184,21 +204,30 @@ def arcs(pose: np.ndarray, speeds: np.ndarray, yaw_rates: np.ndarray, dt: float,
     return out
 
 
+def refine(x: np.ndarray, m: int) -> np.ndarray:
+    """x (..., K + 1, C) with m - 1 points interpolated linearly between neighbours along
+    axis -2: (..., m K + 1, C); point m k is x[..., k, :]."""
+    frac = (np.arange(m) / m)[:, None]
+    a, b = x[..., :-1, None, :], x[..., 1:, None, :]
+    inner = (a + frac * (b - a)).reshape(*x.shape[:-2], -1, x.shape[-1])
+    return np.concatenate([inner, x[..., -1:, :]], axis=-2)
+
+
 def free_distance(gap: np.ndarray, reach: np.ndarray | float, in_arc: np.ndarray,
                   step: np.ndarray) -> np.ndarray:
     """The "free" ``dist`` (V, W): the arc length travelled before the first hit, inf if none.
 
-    gap (V, W, K + 1, M): the robot's centre distance to M obstacles at each state; reach
-    (M,) or scalar: the hit distance; in_arc (V, W, K + 1): states inside the arc; step (V, 1):
-    the arc length between two states. State k >= 1 hits an obstacle when its gap is below
-    reach and it approaches it (gap smaller than at state k - 1), so an arc leaving, or
-    keeping its distance to, an obstacle the robot is already near is not stopped by it. The
-    hit point is interpolated linearly between states k - 1 and k (where the gap crosses
-    reach; state k - 1 itself when it is already within reach).
+    gap (V, W, J + 1, M): the robot's centre distance to M obstacles at J + 1 points along each
+    arc (point 0 its start); reach (M,) or scalar: the hit distance; in_arc (V, W, J + 1):
+    points inside the arc; step (V, 1): the arc length between two points. Point j >= 1 hits
+    an obstacle when its gap is below reach and it approaches it (gap smaller than at point
+    j - 1), so an arc leaving, or keeping its distance to, an obstacle the robot is already
+    near is not stopped by it. The hit is interpolated linearly between points j - 1 and j
+    (where the gap crosses reach; point j - 1 itself when it is already within reach).
     """
-    before, after = gap[..., :-1, :], gap[..., 1:, :]  # states k - 1 and k, k = 1..K
+    before, after = gap[..., :-1, :], gap[..., 1:, :]  # points j - 1 and j, j = 1..J
     hit = (after < reach) & (after < before - APPROACH_EPS) & in_arc[..., 1:, None]
-    first = hit.argmax(axis=-2)  # (V, W, M): k - 1 of the first hit
+    first = hit.argmax(axis=-2)  # (V, W, M): j - 1 of the first hit
     g0 = np.take_along_axis(before, first[..., None, :], axis=-2)[..., 0, :]
     g1 = np.take_along_axis(after, first[..., None, :], axis=-2)[..., 0, :]
     frac = np.clip((g0 - reach) / np.where(g0 > g1, g0 - g1, 1.0), 0.0, 1.0)
@@ -225,14 +254,19 @@ def evaluate(o: Observation, params: DWAParams | None = None,
     in_arc = np.arange(K + 1) <= ends[..., None]  # (V, W, K+1)
     dist = np.full(ends.shape, p.max_d)
     start = o.robot_position
-    step = np.abs(speeds)[:, None] * p.dt  # (V, 1): arc length per state
+    free = p.dist_measure == "free"
+    m = FREE_SUBSTEPS if free else 1
+    if free:  # J = m K points: the states and m - 1 between each two
+        pts = refine(pts, m)  # (V, W, J+1, 2)
+        in_arc = in_arc[..., -(-np.arange(m * K + 1) // m)]  # point j: with state ceil(j / m)
+        step = np.abs(speeds)[:, None] * (p.dt / m)  # (V, 1): arc length between two points
     if o.n_humans:
-        t = np.arange(K + 1)[:, None, None] * p.dt
+        t = np.arange(m * K + 1)[:, None, None] * (p.dt / m)
         vel = o.human_velocities if p.prediction == "cv" else np.zeros_like(o.human_velocities)
-        humans = o.human_positions[None] + t * vel[None]  # (K+1, N, 2)
-        gap = np.linalg.norm(pts[..., None, :] - humans, axis=-1)  # (V, W, K+1, N)
+        humans = o.human_positions[None] + t * vel[None]  # (J+1, N, 2)
+        gap = np.linalg.norm(pts[..., None, :] - humans, axis=-1)  # (V, W, J+1, N)
         reach = o.robot_radius + o.human_radii + HUMAN_CLEARANCE  # (N,)
-        if p.dist_measure == "free":
+        if free:
             d = free_distance(gap, reach, in_arc, step)
         else:
             hit = (gap < reach) & in_arc[..., None]
@@ -241,9 +275,9 @@ def evaluate(o: Observation, params: DWAParams | None = None,
         dist = np.minimum(dist, d)
     if o.obstacles.shape[0]:
         segs = o.obstacles.reshape(-1, 2, 2)
-        gap = point_segment_distance(pts, segs).reshape(*pts.shape[:-1], -1)  # (V, W, K+1, S)
+        gap = point_segment_distance(pts, segs).reshape(*pts.shape[:-1], -1)  # (V, W, J+1, S)
         reach = o.robot_radius + SEGMENT_CLEARANCE
-        if p.dist_measure == "free":
+        if free:
             d = free_distance(gap, reach, in_arc, step)
         else:
             hit = (gap < reach) & in_arc[..., None]

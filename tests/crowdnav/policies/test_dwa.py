@@ -50,7 +50,7 @@ def _seg_dist(px, py, seg):
 
 
 def _free(gap, reach, step):
-    """Arc length to the first state k >= 1 within reach that approaches (gap[k] < gap[k-1])."""
+    """Arc length to the first point k >= 1 within reach that approaches (gap[k] < gap[k-1])."""
     for k in range(1, len(gap)):
         g0, g1 = gap[k - 1], gap[k]
         if g1 < reach and g1 < g0 - 1e-9:
@@ -77,13 +77,16 @@ def reference(obs, p=P):
         for j, w in enumerate(rates):
             states = _arc(x0, y0, o.robot_heading, v, w, o.robot_goal, p)
             d = p.max_d
-            if p.dist_measure == "free":
-                step = abs(v) * p.dt
+            if p.dist_measure == "free":  # the states and the chords' midpoints
+                points = [states[0][:2]]
+                for (xa, ya, _), (xb, yb, _) in zip(states, states[1:], strict=False):
+                    points += [((xa + xb) / 2, (ya + yb) / 2), (xb, yb)]
+                step = abs(v) * p.dt / 2
                 for (hx, hy), rh in zip(o.human_positions, o.human_radii, strict=True):
-                    gap = [math.hypot(x - hx, y - hy) for x, y, _ in states]
+                    gap = [math.hypot(x - hx, y - hy) for x, y in points]
                     d = min(d, _free(gap, o.robot_radius + rh + 0.01, step))
                 for seg in o.obstacles:
-                    gap = [_seg_dist(x, y, seg) for x, y, _ in states]
+                    gap = [_seg_dist(x, y, seg) for x, y in points]
                     d = min(d, _free(gap, o.robot_radius + 0.02, step))
             for x, y, _ in states if p.dist_measure == "centre" else ():
                 for (hx, hy), rh in zip(o.human_positions, o.human_radii, strict=True):
@@ -126,20 +129,33 @@ def test_free_corridor_closed_loop_reaches_the_goal_at_full_speed():
     assert max(speeds) <= lim.v_max
 
 
-def test_human_straight_ahead_is_avoided():
-    # from rest towards a goal 6 m ahead, a standing human 2 m ahead on the line
-    policy, state, v, w = DWAPolicy(), np.zeros(3), 0.0, 0.0
+def _pass_standing_human(policy, ahead):
+    """(closest centre distance, distance left to the goal) from rest towards a goal 6 m ahead
+    with a standing human `ahead` m ahead on the line."""
+    state, v, w = np.zeros(3), 0.0, 0.0
     closest = math.inf
     for _ in range(100):
         obs = observation(position=state[:2], heading=state[2], command=(v, w), goal=(6.0, 0.0),
-                          humans=[(2.0, 0.0)])
+                          humans=[(ahead, 0.0)])
         v, w = policy.act(obs)
         state = step_unicycle(state, v, w, 0.25)
-        closest = min(closest, math.hypot(state[0] - 2.0, state[1]))
+        closest = min(closest, math.hypot(state[0] - ahead, state[1]))
         if math.hypot(6.0 - state[0], state[1]) < R:
             break
+    return closest, math.hypot(6.0 - state[0], state[1])
+
+
+@pytest.mark.parametrize("ahead", [2.0, 3.0])
+def test_human_straight_ahead_is_avoided(ahead):
+    closest, left = _pass_standing_human(DWAPolicy(), ahead)
     assert closest >= R + RH  # never touches the human ...
-    assert math.hypot(6.0 - state[0], state[1]) < R  # ... and arrives
+    assert left < R  # ... and arrives
+
+
+def test_original_centre_distance_drives_into_a_human_3m_ahead():
+    # the original's rule (docs/baselines.md): 2 m ahead it passes, 3 m ahead it drives into it
+    assert _pass_standing_human(DWAPolicy(dist_measure="centre"), 2.0)[0] >= R + RH
+    assert _pass_standing_human(DWAPolicy(dist_measure="centre"), 3.0)[0] < R + RH
 
 
 def test_constant_velocity_prediction_sees_a_crossing_human():
@@ -226,6 +242,17 @@ def test_free_distance_does_not_stop_arcs_leaving_a_near_wall():
     assert (free.dist[:, left] == P.max_d).all() and free.admissible[:, left].all()
     assert (free.dist[:, right] == 0.0).all() and not free.admissible[:, right].any()
     assert free.command[1] > 0.0
+
+
+def test_free_distance_sees_a_corner_passed_between_two_states():
+    # the straight 0.875 m/s arc's first chord (0 -> 0.219 m) passes a wall's corner at 0.248 m
+    # (touching: < r) while both states are 0.271 m from it (> r + 0.02)
+    corner = (0.875 * P.dt / 2, -0.248)
+    obs = observation(command=(0.9, 1.04 * 0.25), obstacles=[[corner, (corner[0], -2.0)]])
+    free, centre = decide(obs), decide(obs, dist_measure="centre")
+    assert free.yaw_rates[0] == 0.0 and free.speeds[1] == pytest.approx(0.875)
+    assert centre.dist[1, 0] == P.max_d  # the states miss it
+    assert free.dist[1, 0] < 0.01 and not free.admissible[1, 0]
 
 
 def test_free_distance_ignores_turning_in_place():
