@@ -19,10 +19,11 @@ Each decision:
    when nothing is hit) and measured by ``dist_measure``:
 
    - "free" (the default; Fox et al.'s dist, the distance the robot can travel on the arc
-     before it hits an obstacle): the arc length to the first state k >= 1 that is within
-     the hit distance *and approaches* the obstacle (nearer than state k - 1), interpolated
-     linearly between states k - 1 and k to where the gap crosses the hit distance (0 when
-     state k - 1 is already within it). An arc leaving an obstacle the robot is near, or
+     before it hits an obstacle): the arc is checked at its states and the chords' midpoints
+     (`FREE_SUBSTEPS`); ``dist`` is the arc length to the first point j >= 1 that is within
+     the hit distance *and approaches* the obstacle (nearer than point j - 1), interpolated
+     linearly between points j - 1 and j to where the gap crosses the hit distance (0 when
+     point j - 1 is already within it). An arc leaving an obstacle the robot is near, or
      keeping its distance (turning in place), is not stopped by it.
    - "centre" (the original's measure): the smallest distance from the robot's current
      position to a hit obstacle (a human's centre, a segment's closest point), states k >= 0.
