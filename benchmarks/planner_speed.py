@@ -2,7 +2,7 @@
 
     python benchmarks/planner_speed.py [--humans 1 2 3 5] [--horizons 4 8] [--episodes 1]
         [--max-steps 12] [--baseline-solves 3] [--neighbours K] [--family doorway]
-        [--solve-modes mpcc active_set realtime]
+        [--solve-modes mpcc active_set realtime] [--config KEY=VALUE ...]
 
 Each line is the bench-planner JSON of one (solve mode, N, T) (whole planner calls, warm start
 included, structure built outside the timing). The Opti/IPOPT baseline runs once per (N, T), in
@@ -24,6 +24,7 @@ import json  # noqa: E402
 from crowdnav.experiments.bench_planner import bench_planner  # noqa: E402
 from crowdnav.planners.config import SOLVE_MODES  # noqa: E402
 from crowdnav.sim.scenarios import FAMILIES  # noqa: E402
+from planner_quality import _parse_overrides  # noqa: E402  (benchmarks/ is on sys.path)
 
 
 def main() -> None:
@@ -37,8 +38,11 @@ def main() -> None:
     ap.add_argument("--neighbours", type=int, default=None)
     ap.add_argument("--family", default="doorway", choices=FAMILIES)
     ap.add_argument("--solve-modes", nargs="+", default=["mpcc"], choices=SOLVE_MODES)
+    ap.add_argument("--config", action="append", default=[],
+                    help="planner field KEY=VALUE for every mode (JSON values), repeatable")
     args = ap.parse_args()
     extra = {} if args.neighbours is None else {"interactive_neighbours": args.neighbours}
+    extra.update(_parse_overrides(args.config))
     for T in args.horizons:
         for N in args.humans:
             baseline = None

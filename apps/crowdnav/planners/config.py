@@ -121,6 +121,13 @@ class PlannerConfig:
     realtime_dual_tol: float = _solver(1e-4)
     """Scaled dual residual of a converged real-time answer (its primal residual must be within
     ``tol``): the level IPOPT accepts here as "acceptable" (``100 * tol``)."""
+    accept_unconverged: bool = _solver(False)
+    """Implicit mode: use the implicit iterations' answer also when they stop unconverged
+    (line search stalled or ``realtime_iterations`` reached) if it is feasible (violation
+    <= 1e-5, every lower level solved; its predictions are relaxed-ORCA argmins by
+    construction), instead of the fallback solve. The planner's own tests still apply (an
+    objective no worse than the warm start's, the certificate). Such calls count as not
+    converged (`PlanResult.converged`)."""
     active_set_rounds: int = _solver(2)
     """Re-branching rounds after the first branch solve, in the real-time and active-set modes
     (`bilevel.ActiveSetSolver.rebranch`: biactive pairs whose fixed side's multiplier says it

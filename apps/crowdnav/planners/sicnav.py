@@ -376,7 +376,7 @@ class SICNavPlanner:
         self._prev_controls, self._prev_key = U.copy(), key
         res = PlanResult(
             command=U[0].copy(), branch=branch, plan=X[1:, :2].copy(), controls=U,
-            predictions=preds, solve_time_s=solve_time, converged=bool(out.success),
+            predictions=preds, solve_time_s=solve_time, converged=out.is_converged,
             certificate=cert_dev, certified=None if cert_dev is None else bool(
                 cert_dev <= cfg.certify_tol), status=out.status, iterations=out.iterations,
             objective=out.objective, warm_objective=start[2],
@@ -436,7 +436,8 @@ class SICNavPlanner:
         if kind == "realtime":
             return nlp.solve_realtime(p, w0, self._realtime_options, deadline)
         if kind == "implicit":
-            return nlp.solve_implicit(p, w0, self._implicit_options, deadline)
+            return nlp.solve_implicit(p, w0, self._implicit_options, deadline,
+                                      self.config.accept_unconverged)
         return nlp.solve_active_set(p, w0, self.config.active_set_rounds, deadline)
 
     def _brake_result(self, o: Observation, status: str, turn: float = 0.0) -> PlanResult:

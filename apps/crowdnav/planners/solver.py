@@ -64,6 +64,11 @@ class SolveOutcome:
     lam_g: np.ndarray | None = None
     x: np.ndarray | None = None
     stats: dict | None = None
+    converged: bool | None = None  # None: the same as success
+
+    @property
+    def is_converged(self) -> bool:
+        return self.success if self.converged is None else self.converged
 
 
 def _ipopt_options(cfg: PlannerConfig) -> dict[str, Any]:
@@ -200,9 +205,12 @@ class MPCCNLP:
         return out
 
     def solve_implicit(self, p: np.ndarray, w0: np.ndarray, options: bl.ImplicitOptions,
-                       deadline: float | None = None) -> SolveOutcome:
+                       deadline: float | None = None, accept_unconverged: bool = False
+                       ) -> SolveOutcome:
         """The implicit strategy from w0's controls and slacks (`bilevel.ImplicitSolver`,
-        built on first use): every iterate's human predictions are relaxed-ORCA argmins."""
+        built on first use): every iterate's human predictions are relaxed-ORCA argmins. With
+        `accept_unconverged` a feasible unconverged answer counts as a success (not as
+        converged)."""
         if self.implicit is None:
             cache = Path(self.cfg.cache_dir) if self.cfg.cache_dir else default_cache_dir()
             self.implicit = bl.ImplicitSolver(self.model.problem, options, certify=False,
@@ -210,8 +218,22 @@ class MPCCNLP:
                                               kernel_cache=str(cache))
         r = self.implicit.solve(p, w0, options=options, deadline=deadline).mpcc_result
         ok = r.success and r.constraint_violation <= ACCEPT_VIOLATION
-        out = SolveOutcome(r.w, ok, r.nlp_status, r.iterations, r.objective,
-                           r.complementarity_residual, r.constraint_violation, r.wall_time_s)
+        w, objective, violation, comp = r.w, r.objective, r.constraint_violation, \
+            r.complementarity_residual
+        usable = ok
+        if (not ok and accept_unconverged and r.stats["lower_levels_solved"]
+                and r.nlp_status in ("line_search_failed", "max_iter")):
+            # the last step's linearised clearance rows can leave a small violation: the
+            # clearance slacks at their smallest feasible values remove it (they feed nothing
+            # else)
+            from .warm_start import fill_slacks
+
+            w = r.w.copy()
+            fill_slacks(self.model, w, p)
+            objective, violation, comp = self.evaluate(w, p)
+            usable = violation <= ACCEPT_VIOLATION
+        out = SolveOutcome(w, usable, r.nlp_status, r.iterations, objective, comp, violation,
+                           r.wall_time_s, converged=ok)
         out.stats = {k: v for k, v in r.stats.items() if k != "history"}
         return out
 

@@ -64,3 +64,26 @@ def test_implicit_mode_passes_the_blocked_doorway():
     m = episode_metrics(record)
     assert record.meta["terminated"] and m.success
     assert m.collision_steps == 0
+
+
+def test_unconverged_implicit_answers_are_used_only_when_asked_and_feasible():
+    """With one iteration per call most calls stop unconverged. By default those fall back to
+    IPOPT's branch solve; with ``accept_unconverged`` the implicit answer is used, reported as
+    not converged, feasible for the full MPCC and certified."""
+    kept = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
+                        accept_unconverged=True)
+    results, _ = planner_episode(kept, _env(), 0, 12)
+    unconverged = [r for r in results if r.branch == "solver" and not r.converged]
+    assert len(unconverged) >= 3
+    for r in unconverged:
+        assert r.status.startswith("implicit: ") and "converged" not in r.status
+        assert r.certified
+        b, p, _ = r.info["instance"]
+        assert b.nlp.evaluate(r.info["w"], p)[1] <= 1e-5
+        assert r.objective <= r.warm_objective + 1e-6 * (1.0 + abs(r.warm_objective))
+    default = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1)
+    results, _ = planner_episode(default, _env(), 0, 12)
+    for r in results:
+        if r.branch == "solver" and r.status.startswith("implicit"):
+            assert r.converged
+    assert any(r.status.startswith("active_set") for r in results)
