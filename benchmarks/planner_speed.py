@@ -43,6 +43,9 @@ def main() -> None:
     args = ap.parse_args()
     extra = {} if args.neighbours is None else {"interactive_neighbours": args.neighbours}
     extra.update(_parse_overrides(args.config))
+    taken = {"solve_mode", "horizon", "humans", "episodes", "family"} & set(extra)
+    if taken:
+        raise SystemExit(f"--config {sorted(taken)}: set by this script's own options")
     for T in args.horizons:
         for N in args.humans:
             baseline = None

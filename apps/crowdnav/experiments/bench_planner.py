@@ -107,10 +107,15 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
     out["success_rate"] = float(np.mean([m.success for m in metrics]))
     out["collision_steps"] = int(sum(m.collision_steps for m in metrics))
     out["steps"] = int(sum(m.total_steps for m in metrics))
-    out["config"] = {"solve_mode": planner.config.solve_mode,
-                     "interactive_neighbours": planner.config.interactive_neighbours,
-                     "strategy": planner.config.strategy, "backend": planner.config.backend,
-                     "compile": planner.config.compile, "sigma": list(planner.config.sigma)}
+    cfg = planner.config
+    out["config"] = {"solve_mode": cfg.solve_mode,
+                     "interactive_neighbours": cfg.interactive_neighbours,
+                     "strategy": cfg.strategy, "backend": cfg.backend, "compile": cfg.compile,
+                     "sigma": list(cfg.sigma), "realtime_iterations": cfg.realtime_iterations,
+                     "accept_unconverged": cfg.accept_unconverged,
+                     "active_set_rounds": cfg.active_set_rounds,
+                     # the planner fields this run changed (keywords)
+                     "changed": {k: v for k, v in config.items()}}
     if baseline_solves and results:
         recs = [r for r in results if "instance" in r.info]
         inst = [r.info["instance"] for r in recs]

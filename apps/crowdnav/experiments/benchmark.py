@@ -13,10 +13,12 @@ import hashlib
 import json
 import logging
 import time
+import tomllib
 import traceback
 from collections.abc import Callable, Generator, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,9 +36,20 @@ EXECUTORS = ("process", "dask", "serial")
 
 
 def package_version() -> str:
+    """The version of the code that runs: the source tree's pyproject.toml when it runs from
+    one (an editable install's metadata keeps the version it was installed with), else the
+    installed distribution's."""
+    src = Path(__file__).resolve().parents[3] / "pyproject.toml"
+    if src.is_file():
+        try:
+            project = tomllib.loads(src.read_text()).get("project", {})
+        except (OSError, tomllib.TOMLDecodeError):
+            project = {}
+        if project.get("name") == "sicnav-bilevel" and isinstance(project.get("version"), str):
+            return project["version"]
     try:
         return version("sicnav-bilevel")
-    except PackageNotFoundError:  # running from a source tree without installation
+    except PackageNotFoundError:  # a source tree without pyproject.toml or installation
         return "unknown"
 
 

@@ -125,9 +125,9 @@ class PlannerConfig:
     """Implicit mode: use the implicit iterations' answer also when they stop unconverged
     (line search stalled or ``realtime_iterations`` reached) if it is feasible (violation
     <= 1e-5, every lower level solved; its predictions are relaxed-ORCA argmins by
-    construction), instead of the fallback solve. The planner's own tests still apply (an
-    objective no worse than the warm start's, the certificate). Such calls count as not
-    converged (`PlanResult.converged`)."""
+    construction) and passes the planner's tests (an objective no worse than the warm start's,
+    the certificate); otherwise the fallback solve runs. Such answers count as not converged
+    (`PlanResult.converged`)."""
     active_set_rounds: int = _solver(2)
     """Re-branching rounds after the first branch solve, in the real-time and active-set modes
     (`bilevel.ActiveSetSolver.rebranch`: biactive pairs whose fixed side's multiplier says it
@@ -193,7 +193,7 @@ class PlannerConfig:
         if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 0):
             raise bad("interactive_neighbours", "None or an integer >= 0")
         for name in ("privileged", "fallback_solve", "obstacle_range_cutoff", "side_slacks",
-                     "compile", "certify"):
+                     "compile", "certify", "accept_unconverged"):
             if not isinstance(getattr(self, name), bool):
                 raise bad(name, "True or False")
         for name, choices in (("predictions", PREDICTIONS), ("human_pref_rule", HUMAN_PREF_RULES),

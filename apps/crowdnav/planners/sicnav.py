@@ -5,7 +5,8 @@ count, radii, ORCA speeds), pack the parameters, compute the feasible warm start
 ORCA rollout and, from the second call on, the previous plan shifted by one step), solve the
 relaxed MPCC from the better of the two, and walk the fallback cascade::
 
-    solver plan (converged, feasible, certified, not worse than the warm start, in budget)
+    solver plan (converged, or with ``accept_unconverged`` an unconverged implicit answer;
+                 feasible, certified, not worse than the warm start, in budget)
     -> ORCA warm-start plan -> shifted previous plan -> brake within the deceleration limit
 
 where a fallback plan is used only if it keeps its clearance to the predicted humans and the
@@ -22,6 +23,7 @@ import logging
 import math
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -334,9 +336,19 @@ class SICNavPlanner:
             out = SolveOutcome(start[1], False, "forced_failure", 0, math.inf, math.inf,
                                math.inf, 0.0)
         else:
-            out, realtime_stats = self._solve(nlp, p, start[1], deadline)
+            def usable(o: SolveOutcome) -> bool:
+                # an unconverged answer (accept_unconverged) must pass the planner's tests
+                # here, so that a rejected one still leaves the fallback solve its turn
+                if not o.objective <= start[2] + 1e-6 * (1.0 + abs(start[2])):
+                    return False
+                if cfg.certify:
+                    o.certificate = certify(m, o.w, p, scene)
+                    return o.certificate <= cfg.certify_tol
+                return True
+
+            out, realtime_stats = self._solve(nlp, p, start[1], deadline, usable)
             if cfg.force == "timeout":
-                out.status, out.success = "forced_timeout", False
+                out.status, out.success, out.converged = "forced_timeout", False, False
         solve_time = time.perf_counter() - t_solve
         late = deadline is not None and time.perf_counter() > deadline
         budget_hit = late or any(s in out.status for s in DEADLINE_STATUSES)
@@ -344,7 +356,8 @@ class SICNavPlanner:
         accepted = out.success and not late and out.objective <= start[2] + 1e-6 * (
             1.0 + abs(start[2]))
         if accepted and cfg.certify:
-            cert_dev = certify(m, out.w, p, scene)
+            cert_dev = out.certificate if out.certificate is not None else certify(
+                m, out.w, p, scene)
             accepted = cert_dev <= cfg.certify_tol
         branch, w_use, UXH, unclear, turn = None, None, None, [], 0.0
         if accepted:
@@ -391,11 +404,13 @@ class SICNavPlanner:
         )
         return res
 
-    def _solve(self, nlp, p: np.ndarray, w0: np.ndarray, deadline: float | None
+    def _solve(self, nlp, p: np.ndarray, w0: np.ndarray, deadline: float | None,
+               usable: Callable[[SolveOutcome], bool] | None = None
                ) -> tuple[SolveOutcome, dict]:
         """The configured solve order (see `PlannerConfig.solve_mode`) and the real-time
         iterations' stats when they ran ({} otherwise). Every solve gets the call's deadline
-        (it stops there, `MPCCNLP`); none starts past it."""
+        (it stops there, `MPCCNLP`); none starts past it. An unconverged success
+        (`PlannerConfig.accept_unconverged`) ends the order only if `usable` says so."""
         cfg = self.config
         tries = {"mpcc": ["mpcc", "active_set"], "active_set": ["active_set", "mpcc"],
                  "realtime": ["realtime", "active_set", "mpcc"],
@@ -426,8 +441,9 @@ class SICNavPlanner:
             iters += out.iterations
             out.iterations = iters
             out.status = f"{kind}: {out.status}"
-            if out.success:
+            if out.success and (out.is_converged or usable is None or usable(out)):
                 break
+            out.success = False
         return out, realtime_stats
 
     def _run(self, kind: str, nlp, p, w0, deadline) -> SolveOutcome:

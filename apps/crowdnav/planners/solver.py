@@ -65,6 +65,7 @@ class SolveOutcome:
     x: np.ndarray | None = None
     stats: dict | None = None
     converged: bool | None = None  # None: the same as success
+    certificate: float | None = None  # the certificate, where the planner computed it
 
     @property
     def is_converged(self) -> bool:

@@ -226,3 +226,16 @@ def test_reading_never_writes_to_the_file(tmp_path):
     with pytest.raises(StoreError, match="not a result store"):
         ResultStore(other)
     assert other.read_bytes() == before
+
+
+def test_the_store_version_is_the_running_source_trees():
+    """An editable install's metadata keeps the version it was installed with; the version a
+    store records (part of its configuration hash) is the source tree's pyproject.toml."""
+    import tomllib
+    from pathlib import Path
+
+    from crowdnav.experiments.benchmark import package_version
+
+    root = Path(__file__).resolve().parents[3]
+    expected = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    assert package_version() == expected

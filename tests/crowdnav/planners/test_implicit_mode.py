@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
+import numpy as np
 from crowdnav.experiments.bench_planner import planner_episode
 from crowdnav.planners import make_planner
 from crowdnav.planners.warm_start import certify
@@ -87,3 +88,59 @@ def test_unconverged_implicit_answers_are_used_only_when_asked_and_feasible():
         if r.branch == "solver" and r.status.startswith("implicit"):
             assert r.converged
     assert any(r.status.startswith("active_set") for r in results)
+
+
+def test_an_unconverged_answer_is_made_feasible_by_its_clearance_slacks():
+    """Doorway test scene 1, N = 3: after one implicit iteration the linearised clearance rows
+    leave violations up to ~7e-4; the accepted answer refills the clearance slacks, so it is
+    feasible, and its objective and violation are those of the w it returns (the controls and
+    predictions unchanged)."""
+    planner = make_planner("sicnav-p")
+    results, _ = planner_episode(planner, _env(), 1, 12)
+    opts = bl.ImplicitOptions(max_iter=1, tol=1e-6, dual_tol=1e-4, hessian="second_order")
+    refilled = 0
+    for r in results:
+        if "instance" not in r.info:
+            continue
+        b, p, w0 = r.info["instance"]
+        out = b.nlp.solve_implicit(p, w0, opts, accept_unconverged=True)  # builds the solver
+        raw = b.nlp.implicit.solve(p, w0, options=opts).mpcc_result
+        if raw.success or raw.constraint_violation <= 1e-5:
+            continue
+        refilled += 1
+        assert out.success and not out.is_converged
+        objective, violation, _ = b.nlp.evaluate(out.w, p)
+        assert violation <= 1e-5 and out.violation == violation and out.objective == objective
+        slacks = b.model.slack_index
+        keep = np.ones(out.w.size, bool)
+        keep[slacks] = False
+        np.testing.assert_array_equal(out.w[keep], raw.w[keep])
+    assert refilled >= 2
+
+
+def test_a_rejected_unconverged_answer_leaves_the_fallback_solve_its_turn():
+    """`_solve` on a stub NLP: an unconverged implicit success ends the solve order only if
+    the planner's tests pass (`usable`); otherwise the branch solve runs and answers."""
+    from crowdnav.planners.solver import SolveOutcome
+
+    class Stub:
+        has_active_set_solve, prepared = True, True
+
+        def __init__(self):
+            self.calls = []
+
+        def solve_implicit(self, p, w0, options, deadline, accept):
+            self.calls.append("implicit")
+            return SolveOutcome(w0, True, "max_iter", 3, 1.0, 0.0, 0.0, 0.0, converged=False)
+
+        def solve_active_set(self, p, w0, rounds, deadline):
+            self.calls.append("active_set")
+            return SolveOutcome(w0, True, "Solve_Succeeded", 9, 0.5, 0.0, 0.0, 0.0)
+
+    planner = make_planner("sicnav-p", solve_mode="implicit", accept_unconverged=True)
+    w0 = np.zeros(3)
+    for ok, answer in ((True, "implicit"), (False, "active_set")):
+        nlp = Stub()
+        out, _ = planner._solve(nlp, np.zeros(1), w0, None, lambda o, ok=ok: ok)
+        assert out.success and out.status.startswith(answer)
+        assert nlp.calls == ["implicit"] + (["active_set"] if not ok else [])
