@@ -190,6 +190,28 @@ def test_scores_match_the_loop_reference(seed, measure):
         assert d.command == pytest.approx((speeds[i], rates[j]))
 
 
+@pytest.mark.parametrize("measure", ["centre", "free"])
+@pytest.mark.parametrize("seed", range(6))
+def test_scores_match_the_loop_reference_when_arcs_stop_at_the_goal(seed, measure):
+    """The goal just short of a human or the wall ahead: arcs end at the goal, before the
+    obstacle (only the points inside an arc may hit)."""
+    rng = np.random.default_rng(100 + seed)
+    ahead = rng.uniform(0.9, 1.6)
+    humans = [(ahead, rng.uniform(-0.2, 0.2)), *rng.uniform([0.4, -1.5], [3.0, 1.5], (2, 2))]
+    goal = (ahead - rng.uniform(0.35, 0.6), rng.uniform(-0.05, 0.05)) if seed % 2 else \
+        (0.55, rng.uniform(-0.05, 0.05))  # odd: short of the human; even: of the wall x = 0.9
+    obs = observation(position=(0.0, 0.0), heading=rng.uniform(-0.1, 0.1),
+                      command=(rng.uniform(0.3, 0.6), rng.uniform(-0.1, 0.1)), goal=goal,
+                      humans=humans, obstacles=[[(0.9, -3.0), (0.9, 3.0)]] if seed % 2 == 0
+                      else [[(-1.0, -0.8), (4.0, -0.8)]])
+    d = decide(obs, dist_measure=measure)
+    assert (d.ends < P.steps).any()  # some arcs do stop at the goal
+    _, _, dist, heading, ok = reference(obs, DWAParams(dist_measure=measure))
+    np.testing.assert_allclose(d.dist, dist, atol=1e-9)
+    np.testing.assert_allclose(d.heading, heading, atol=1e-9)
+    np.testing.assert_array_equal(d.admissible, ok)
+
+
 def test_cost_formula_on_one_arc_by_hand():
     # w0 = 0.26 puts the window's first yaw-rate sample at exactly 0: a straight arc
     obs = observation(command=(0.5, 1.04 * 0.25), goal=(5.0, 1.0))
