@@ -29,7 +29,8 @@ def side_by_side(summaries: list[dict]) -> str:
         blocks.setdefault((s["family"], s["split"], s["sim"]), []).append(s)
     for (family, split, sim), rows in blocks.items():
         lines += [f"### {family} {split}, {SIM_LABELS.get(sim, sim)}", "",
-                  "| N | Approach | Episodes | Success (ours / paper) | Nav time s (ours / paper)"
+                  "| N | Approach | Episodes | Success (ours / paper) | Nav time s (ours, over"
+                  " successes / ours, all episodes / paper)"
                   " | Collision freq. (ours / paper) | Frozen freq. (ours / paper) | Collision,"
                   " frozen: episode means | Decision ms median / p95 | Errors |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
@@ -40,7 +41,8 @@ def side_by_side(summaries: list[dict]) -> str:
             lines.append(
                 f"| {s['humans']} | {POLICY_LABELS.get(s['policy'], s['policy'])} | "
                 f"{s['episodes']} | {_f(s['success_rate'])} / {_f(p[0])} | "
-                f"{_f(s['nav_time'])} / {_f(p[1])} | {_f(s['collision_freq'], 3)} / "
+                f"{_f(s['nav_time'])} / {_f(s.get('nav_time_all'))} / {_f(p[1])} | "
+                f"{_f(s['collision_freq'], 3)} / "
                 f"{_f(p[2])} | {_f(s['frozen_freq'], 3)} / {_f(p[3])} | "
                 f"{_f(s['collision_freq_mean'], 3)}, {_f(s['frozen_freq_mean'], 3)} | "
                 f"{_f(s['decision_ms_p50'], 1)} / {_f(s['decision_ms_p95'], 1)} | "
@@ -84,7 +86,7 @@ def main(argv=None) -> int:
         span = (datetime.fromisoformat(stamps[-1])
                 - datetime.fromisoformat(stamps[0])).total_seconds()
     limit = float(config["sim_config"]["time_limit"])
-    summaries = summary_rows(rows)
+    summaries = summary_rows(rows, limit)
     files = box_plots(rows, plots, limit) + decision_time_plot(rows, plots)
     pngs = [Path(f) for f in files if f.endswith(".png")]
     parts = ["# Results: the paper's simulation study, reproduced", ""]

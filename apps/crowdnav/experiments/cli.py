@@ -97,9 +97,9 @@ def _out_dir(args: argparse.Namespace, suffix: str) -> Path:
 def _cmd_tables(args: argparse.Namespace) -> int:
     from .tables import render, summary_rows, write_tables
 
-    db, digest, _ = _open(args)
+    db, digest, config = _open(args)
     with db:
-        summaries = summary_rows(db.rows(config_hash=digest))
+        summaries = summary_rows(db.rows(config_hash=digest), _time_limit(config))
     print(render(summaries, args.format), end="")
     files = write_tables(summaries, _out_dir(args, "_tables"))
     print(json.dumps({"files": files}), file=sys.stderr)

@@ -36,11 +36,13 @@ FORMATS = ("markdown", "csv", "latex", "json")
 JSON_KEYS = ("policy", "sim", "humans", "family", "split", "episodes", "success_rate",
              "nav_time", "collision_freq", "frozen_freq")
 """The keys of ``crowdnav tables --format json``."""
-COLUMNS = JSON_KEYS + ("collision_freq_mean", "frozen_freq_mean", "errors", "time_too_close",
+COLUMNS = JSON_KEYS + ("nav_time_all", "collision_freq_mean", "frozen_freq_mean", "errors",
+                       "time_too_close",
                        "path_deviation", "decision_ms_p50", "decision_ms_p95")
 HEADERS = {
     "policy": "Approach", "sim": "Humans", "humans": "N", "family": "Family", "split": "Split",
     "episodes": "Episodes", "success_rate": "Success Rate", "nav_time": "Avg Nav Time (s)",
+    "nav_time_all": "Avg Nav Time, all episodes (s)",
     "collision_freq": "Collision Freq.", "frozen_freq": "Frozen Freq.",
     "collision_freq_mean": "Collision Freq. (episode mean)",
     "frozen_freq_mean": "Frozen Freq. (episode mean)", "errors": "Errors",
@@ -61,9 +63,12 @@ def row_metrics(row: Mapping[str, Any]) -> EpisodeMetrics:
     return EpisodeMetrics(**values)
 
 
-def summary_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+def summary_rows(rows: Iterable[Mapping[str, Any]], time_limit: float | None = None
+                 ) -> list[dict[str, Any]]:
     """One summary per (policy, sim, humans, family, split), ordered by family, split, sim, N,
-    policy (settings are never pooled)."""
+    policy (settings are never pooled). ``nav_time`` averages over successful episodes;
+    with the episodes' ``time_limit`` (s), ``nav_time_all`` averages over all of them with a
+    failed episode at the limit (the original SICNav code's convention), else None."""
     groups: dict[tuple, list[Mapping[str, Any]]] = {}
     for row in rows:
         key = (row["family"], row["split"], row["sim"], row["humans"], row["policy"])
@@ -80,6 +85,8 @@ def summary_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "episodes": len(ok),
             "success_rate": get("success_rate"),
             "nav_time": get("mean_navigation_time"),
+            "nav_time_all": None if time_limit is None else _mean(
+                [r["navigation_time"] if r["success"] else float(time_limit) for r in ok]),
             "collision_freq": get("collision_frequency"),
             "frozen_freq": get("frozen_frequency"),
             "collision_freq_mean": _mean([step_fraction(r, "collision_steps") for r in ok]),
@@ -118,7 +125,8 @@ def _cell(key: str, value: Any) -> str:
     if isinstance(value, float):
         if key.startswith("decision_ms"):
             return f"{value:.1f}"
-        return f"{value:.2f}" if key in ("success_rate", "nav_time", "time_too_close") \
+        return f"{value:.2f}" if key in ("success_rate", "nav_time", "nav_time_all",
+                                         "time_too_close") \
             else f"{value:.3f}"
     return str(value)
 

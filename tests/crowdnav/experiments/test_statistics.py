@@ -76,6 +76,9 @@ def test_tables_pool_steps_and_average_time_over_successes():
     (s,) = summary_rows(rows)
     assert s["episodes"] == 2 and s["errors"] == 1
     assert s["success_rate"] == 0.5 and s["nav_time"] == 4.0
+    assert s["nav_time_all"] is None  # needs the time limit
+    (t,) = summary_rows(rows, time_limit=90.0)  # the original's: a failure at the limit
+    assert t["nav_time_all"] == (4.0 + 90.0) / 2 and t["nav_time"] == 4.0
     assert s["collision_freq"] == pytest.approx(1 / 40) and s["frozen_freq"] == 30 / 40
     # the original code's definition: the mean of the episodes' own ratios
     assert s["frozen_freq_mean"] == pytest.approx((2 / 10 + 28 / 30) / 2)
