@@ -64,7 +64,7 @@ nav:
       - Baselines: baselines.md
   - Simulator: simulator.md
   - Benchmark runner: benchmark.md
-  - Results (partial): results.md
+  - Results: results.md
   - Prediction (ETH/UCY): prediction.md
   - Design notes: design-notes.md
   - API reference:

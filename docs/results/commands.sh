@@ -1,9 +1,14 @@
-# the doorway family, every policy we have (SARL and RGL are added to --policies when merged)
+# the doorway family (the exact commands run, on 2 workers, resumable: rerun to continue)
 crowdnav benchmark --policies sicnav-p,sicnav-np,mpc-cvmm,orca,dwa --sim orca,sfm --humans 3,5 \
     --family doorway --split test --episodes 500 --store results.sqlite --workers 2
+crowdnav benchmark --policies sarl,rgl --sim orca,sfm --humans 3,5 \
+    --family doorway --split test --episodes 500 --store results.sqlite --workers 2
+# the paper's DWA on package version >= 0.2.0 (whose default DWA is the free-distance rule):
+#   add --policy-options '{"dwa": {"dist_measure": "centre"}}' (a new store: another configuration)
 # the head-on family (ours; not in the paper)
 crowdnav benchmark --policies sicnav-p,sicnav-np,mpc-cvmm --sim orca,sfm --humans 3,5 \
     --family doorway-headon --split test --episodes 500 --store results.sqlite --workers 2
 # this page
 python benchmarks/results_page.py --store results.sqlite --out docs/results.md \
-    --rows-csv docs/results/rows.csv.gz --commands commands.sh --intro intro.md
+    --plots docs/results --rows-csv docs/results/rows.csv.gz \
+    --commands docs/results/commands.sh --intro docs/results/intro.txt
