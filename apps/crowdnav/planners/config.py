@@ -128,6 +128,12 @@ class PlannerConfig:
     construction) and passes the planner's tests (an objective no worse than the warm start's,
     the certificate); otherwise the fallback solve runs. Such answers count as not converged
     (`PlanResult.converged`)."""
+    unconverged_streak: int = _solver(0)
+    """With ``accept_unconverged``: after this many consecutive calls answered by unconverged
+    implicit answers the next call does not accept one, so the fallback solve (or the fallback
+    plans) get their turn; 0 (default): no limit. An answer "no worse than the warm start" can
+    be a standing plan call after call (doorway test scene 136, N = 5: 350 of 360 steps
+    frozen); a limit trades speed for that (docs/planner.md, session 6)."""
     active_set_rounds: int = _solver(2)
     """Re-branching rounds after the first branch solve, in the real-time and active-set modes
     (`bilevel.ActiveSetSolver.rebranch`: biactive pairs whose fixed side's multiplier says it
@@ -185,7 +191,7 @@ class PlannerConfig:
             if not (number(getattr(self, name)) and getattr(self, name) >= 0):
                 raise bad(name, "a finite number >= 0")
         for name, low in (("horizon", 1), ("max_iter", 1), ("realtime_iterations", 1),
-                          ("active_set_rounds", 0)):
+                          ("active_set_rounds", 0), ("unconverged_streak", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise bad(name, f"an integer >= {low}")

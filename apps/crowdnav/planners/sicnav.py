@@ -171,6 +171,7 @@ class SICNavPlanner:
     def reset(self) -> None:
         """Forget the previous plan (call between episodes)."""
         self._prev_controls: np.ndarray | None = None
+        self._unconverged_streak = 0  # consecutive calls on accepted unconverged answers
         self._prev_key: StructureKey | None = None
         self.last: PlanResult | None = None
         self._warned: set[str] = set()  # the warnings given this episode (once each)
@@ -338,7 +339,10 @@ class SICNavPlanner:
         else:
             def usable(o: SolveOutcome) -> bool:
                 # an unconverged answer (accept_unconverged) must pass the planner's tests
-                # here, so that a rejected one still leaves the fallback solve its turn
+                # here, so that a rejected one still leaves the fallback solve its turn; and
+                # not too many calls in a row (a standing plan can be "no worse" forever)
+                if 0 < cfg.unconverged_streak <= self._unconverged_streak:
+                    return False
                 if not o.objective <= start[2] + 1e-6 * (1.0 + abs(start[2])):
                     return False
                 if cfg.certify:
@@ -384,6 +388,8 @@ class SICNavPlanner:
             res.iterations, res.solve_time_s = out.iterations, solve_time
             return res
         U, X, H = UXH
+        unconverged = branch == "solver" and not out.is_converged
+        self._unconverged_streak = self._unconverged_streak + 1 if unconverged else 0
         preds = np.zeros((o.n_humans, key.horizon, 2))
         preds[list(scene.order)] = H[:, 1:]
         self._prev_controls, self._prev_key = U.copy(), key

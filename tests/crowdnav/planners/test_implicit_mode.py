@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from crowdnav.experiments.bench_planner import planner_episode
 from crowdnav.planners import make_planner
 from crowdnav.planners.warm_start import certify
@@ -144,3 +145,18 @@ def test_a_rejected_unconverged_answer_leaves_the_fallback_solve_its_turn():
         out, _ = planner._solve(nlp, np.zeros(1), w0, None, lambda o, ok=ok: ok)
         assert out.success and out.status.startswith(answer)
         assert nlp.calls == ["implicit"] + (["active_set"] if not ok else [])
+
+
+def test_accepted_unconverged_answers_do_not_run_forever():
+    """``unconverged_streak``: at most that many calls in a row run on accepted unconverged
+    answers; the next call gets a converged answer or a fallback."""
+    planner = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
+                           accept_unconverged=True, unconverged_streak=2)
+    results, _ = planner_episode(planner, _env(), 1, 20)
+    run = longest = 0
+    for r in results:
+        run = run + 1 if (r.branch == "solver" and not r.converged) else 0
+        longest = max(longest, run)
+    assert longest == 2  # reached, never exceeded
+    with pytest.raises(ValueError, match="unconverged_streak"):
+        make_planner("sicnav-p", unconverged_streak=-1)
