@@ -31,6 +31,7 @@ from .symbols import (
     as_bounds,
     as_expression_vector,
     as_symbol_vector,
+    bound_violation,
     casadi_name,
     check_depends_only_on,
 )
@@ -238,12 +239,8 @@ class MPCC:
         return self._violation(w, self.evaluate(w, p))
 
     def _violation(self, w: np.ndarray, val: dict) -> float:
-        parts = [
-            np.maximum(self.lbw - w, 0),
-            np.maximum(w - self.ubw, 0),
-            np.maximum(self.lbg - val["g"], 0),
-            np.maximum(val["g"] - self.ubg, 0),
-        ]
+        parts = [bound_violation(w, self.lbw, self.ubw),
+                 bound_violation(val["g"], self.lbg, self.ubg)]
         G, H = val["G"], val["H"]
         sign_G = self._sign_G
         if G.size:

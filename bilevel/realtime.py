@@ -39,7 +39,7 @@ from .backends import kernel_derivatives
 from .errors import OptionError
 from .fast_eval import BufferedFunction
 from .reformulations.base import RelaxedNLP, check_numbers, typed_option
-from .symbols import casadi_name
+from .symbols import bound_violation, casadi_name
 
 THETA_CAP = 1.0
 """The total constraint violation a trial point may reach (or ten times the start's)."""
@@ -238,7 +238,7 @@ class RealTimeSolver:
         return ok
 
     def _violation(self, g: np.ndarray) -> np.ndarray:
-        return np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0)
+        return bound_violation(g, self.lbg, self.ubg)
 
     def _dual_residual(self, grad: np.ndarray, jnz: np.ndarray, lam_g: np.ndarray,
                        lam_x: np.ndarray) -> float:

@@ -160,6 +160,11 @@ def casadi_name(*parts: object) -> str:
     return text
 
 
+def bound_violation(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Entrywise distance of x outside [lower, upper] (0 inside; infinite bounds allowed)."""
+    return np.maximum(lower - x, 0.0) + np.maximum(x - upper, 0.0)
+
+
 def finite_vector(value: object, n: int, what: str) -> np.ndarray:
     """`value` as a float (n,) vector of finite numbers, else DeclarationError naming `what`, the
     index and the value."""

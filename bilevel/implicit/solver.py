@@ -15,7 +15,7 @@ from ..errors import DeclarationError, OptionError
 from ..fast_eval import BufferedFunction
 from ..mpcc import MPCC
 from ..problem import BilevelProblem
-from ..symbols import casadi_name, finite_vector
+from ..symbols import bound_violation, casadi_name, finite_vector
 from .derivatives import _Derivatives
 from .forward import _ForwardPass
 from .options import ImplicitOptions
@@ -92,7 +92,7 @@ class ImplicitSolver(_ForwardPass, _Derivatives):
 
     # --- solve --------------------------------------------------------------------------------
     def _violation(self, c: np.ndarray) -> np.ndarray:
-        return np.maximum(self.lbc - c, 0.0) + np.maximum(c - self.ubc, 0.0)
+        return bound_violation(c, self.lbc, self.ubc)
 
     def _convex(self, Hs: np.ndarray) -> bool:
         if self._hess_const and self._hess_ok is not None:
