@@ -17,6 +17,7 @@ import tomllib
 import traceback
 from collections.abc import Callable, Generator, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -35,10 +36,11 @@ EXECUTORS = ("process", "dask", "serial")
 (``--scheduler ADDRESS``, or a local cluster); ``serial``: this process (debugging)."""
 
 
+@lru_cache(maxsize=1)
 def package_version() -> str:
     """The version of the code that runs: the source tree's pyproject.toml when it runs from
     one (an editable install's metadata keeps the version it was installed with), else the
-    installed distribution's."""
+    installed distribution's. Read once per process."""
     src = Path(__file__).resolve().parents[3] / "pyproject.toml"
     if src.is_file():
         try:

@@ -28,6 +28,7 @@ import bilevel as bl
 
 from .config import PlannerConfig
 from .model import MPCModel
+from .warm_start import fill_slacks
 
 FAST_IPOPT: dict[str, Any] = {
     # start from the feasible warm start without pushing it far into the interior, with
@@ -227,8 +228,6 @@ class MPCCNLP:
             # the last step's linearised clearance rows can leave a small violation: the
             # clearance slacks at their smallest feasible values remove it (they feed nothing
             # else)
-            from .warm_start import fill_slacks
-
             w = r.w.copy()
             fill_slacks(self.model, w, p)
             objective, violation, comp = self.evaluate(w, p)
