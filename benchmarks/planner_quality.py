@@ -73,7 +73,8 @@ def summarise(episodes: list[dict]) -> dict:
     }
 
 
-def _parse_overrides(items: list[str]) -> dict:
+def parse_overrides(items: list[str]) -> dict:
+    """``--config KEY=VALUE`` items -> planner field changes (JSON values, else strings)."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
-    overrides = _parse_overrides(args.config)
+    overrides = parse_overrides(args.config)
     for family in args.family.split(","):
         for humans in (int(n) for n in args.humans.split(",")):
             for name in args.planners.split(","):

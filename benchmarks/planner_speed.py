@@ -24,7 +24,7 @@ import json  # noqa: E402
 from crowdnav.experiments.bench_planner import bench_planner  # noqa: E402
 from crowdnav.planners.config import SOLVE_MODES  # noqa: E402
 from crowdnav.sim.scenarios import FAMILIES  # noqa: E402
-from planner_quality import _parse_overrides  # noqa: E402  (benchmarks/ is on sys.path)
+from planner_quality import parse_overrides  # noqa: E402  (benchmarks/ is on sys.path)
 
 
 def main() -> None:
@@ -42,7 +42,7 @@ def main() -> None:
                     help="planner field KEY=VALUE for every mode (JSON values), repeatable")
     args = ap.parse_args()
     extra = {} if args.neighbours is None else {"interactive_neighbours": args.neighbours}
-    extra.update(_parse_overrides(args.config))
+    extra.update(parse_overrides(args.config))
     taken = {"solve_mode", "horizon", "humans", "episodes", "family"} & set(extra)
     if taken:
         raise SystemExit(f"--config {sorted(taken)}: set by this script's own options")
