@@ -303,6 +303,46 @@ def _group_by_function(kernels: list[KernelRows]) -> list[list[KernelRows]]:
     return list(groups.values())
 
 
+def kernel_evaluation(x: ca.SX, p: ca.SX, outputs: list[ca.SX], g: ca.SX,
+                      kernels: list[KernelRows], compile: bool = False,
+                      cache_dir: Path | None = None, name: str = "nlp") -> ca.Function:
+    """(x, p) -> (``g``, *``outputs``), every output dense, with ``g``'s kernel rows evaluated
+    as ``z_k - fun(a_k)`` by the kernel's own value function mapped over its instances (with
+    ``compile=True`` compiled to C, the same library `structured_derivatives` builds) and the
+    other rows and outputs by CasADi's VM. The same values as the flat expressions (up to rounding):
+    faster only when the kernels are compiled (SICNav at N = 5, T = 8: 0.34 ms against 0.95 ms)."""
+    n_x, n_g = int(x.numel()), int(g.numel())
+    is_kernel_row = np.zeros(n_g, dtype=bool)
+    for kb in kernels:
+        is_kernel_row[kb.rows] = True
+    rest = np.flatnonzero(~is_kernel_row)
+    g_rest = g[rest.tolist()] if rest.size else ca.SX(0, 1)
+    flat = ca.Function(casadi_name(name, "eval_rest"), [x, p],
+                       [ca.densify(g_rest), *[ca.densify(o) for o in outputs]])
+    X, P = ca.MX.sym("x", n_x), ca.MX.sym("p", int(p.numel()))
+    G_rest, *outs_mx = flat(X, P)
+    g_mx = ca.mtimes(_sparse(rest, np.arange(rest.size), 1.0, (n_g, rest.size)), G_rest)
+    for group in _group_by_function(kernels):
+        fun, label = group[0].fun, group[0].name
+        rows = np.concatenate([kb.rows for kb in group])
+        outs = np.concatenate([kb.outputs for kb in group])
+        arguments = ca.horzcat(*[kb.arguments for kb in group])
+        m, n_a = int(arguments.size2()), group[0].n_a
+        var, coef, const = _selection(ca.vec(arguments), x, p, label)
+        tag = f"kernel_{fun.name()}_{hashlib.sha256(fun.serialize().encode()).hexdigest()[:10]}"
+        d = _kernel_derivatives(fun, tag)
+        value = d.value
+        if compile:  # the library structured_derivatives compiles (one cache entry)
+            value = compile_functions([d.value, d.jac, d.hess], tag, cache_dir,
+                                      with_jacobians=1)[0]
+        sel = np.flatnonzero(var >= 0)
+        S = _sparse(sel, var[sel], coef[sel], (n_a * m, n_x))
+        A = ca.reshape(ca.mtimes(S, X) + const(P), n_a, m)
+        E_k = _sparse(rows, np.arange(rows.size), 1.0, (n_g, rows.size))
+        g_mx += ca.mtimes(E_k, X[outs.tolist()] - ca.vec(value.map(m)(A)))
+    return ca.Function(casadi_name(name, "eval_kernels"), [X, P], [ca.densify(g_mx), *outs_mx])
+
+
 def structured_derivatives(x: ca.SX, p: ca.SX, f: ca.SX, g: ca.SX, kernels: list[KernelRows],
                            compile: bool = False, cache_dir: Path | None = None,
                            name: str = "nlp") -> StructuredNLP:

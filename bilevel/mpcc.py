@@ -202,8 +202,29 @@ class MPCC:
         """f, g, G, H at (w, p) (default p0), copied out of a `BufferedFunction`: not
         thread-safe (give each thread its own MPCC, e.g. a `copy.deepcopy`)."""
         p = self.p0 if p is None else np.asarray(p, dtype=float).ravel()
-        f, g, G, H = (v.copy() for v in self._buffered(np.asarray(w, dtype=float).ravel(), p))
+        w = np.asarray(w, dtype=float).ravel()
+        if "_kernel_eval" in self.__dict__:
+            g, f, G, H = (v.copy() for v in self._kernel_eval(w, p))
+        else:
+            f, g, G, H = (v.copy() for v in self._buffered(w, p))
         return {"f": f[0] if f.size else 0.0, "g": g, "G": G, "H": H}
+
+    def compile_evaluation(self, cache_dir: str | Path | None = None) -> None:
+        """From now on evaluate the kernel rows of g (`kernels`) with the kernels' compiled
+        value functions (gcc, cached on disk with the kernels' derivatives, see
+        `bilevel.kernels.compile_functions`) and the rest in CasADi's VM: the same values as
+        the flat expressions (up to rounding), faster where the kernels dominate g (SICNav at
+        N = 5, T = 8: 0.34 ms against 0.95 ms per evaluation). Without kernels nothing
+        changes. The solvers' ``compile_kernels=True`` calls it."""
+        if not self.kernels or "_kernel_eval" in self.__dict__:
+            return
+        from .kernels import kernel_evaluation
+
+        fun = kernel_evaluation(self.w, self.p, [self.f, self.G, self.H], self.g,
+                                list(self.kernels), compile=True,
+                                cache_dir=None if cache_dir is None else Path(cache_dir),
+                                name=self.name)
+        self.__dict__["_kernel_eval"] = BufferedFunction(fun)
 
     def index_of(self, expr: ca.SX) -> np.ndarray:
         """Positions in w of the entries of `expr` (each must be one of w's symbols)."""

@@ -174,6 +174,8 @@ class MPCCSolver:
         self._nlp_options = dict(nlp_options or {})
         self._build_args = {"compile_kernels": bool(compile_kernels),
                             "kernel_cache": kernel_cache}
+        if compile_kernels:  # the assessments of every answer use the compiled kernels too
+            mpcc.compile_evaluation(kernel_cache)
         self.solver = build_nlp_solver(
             self.relaxed, nlp, self._nlp_options, name=casadi_name(mpcc.name, strategy),
             **self._build_args,

@@ -57,6 +57,8 @@ class ImplicitSolver(_ForwardPass, _Derivatives):
         self._compile = bool(compile_kernels)
         self._kernel_cache = None if kernel_cache is None else Path(kernel_cache)
         self.mpcc = mpcc if mpcc is not None else prob.to_mpcc()
+        if self._compile:
+            self.mpcc.compile_evaluation(self._kernel_cache)
         w, P = prob.decision_vector(), prob.p
         self.n_w, n_x = int(w.numel()), int(prob.x.numel())
         self.n_p = int(P.numel())

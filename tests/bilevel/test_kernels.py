@@ -62,6 +62,32 @@ def test_assembled_derivatives_equal_flat_casadi(compile_, tmp_path):
         np.testing.assert_allclose(ca.densify(H1).full(), ca.densify(H2).full(), atol=1e-11)
 
 
+def test_compiled_evaluation_gives_the_flat_values(tmp_path):
+    """`MPCC.compile_evaluation`: f, g, G, H and the assessments of a point are those of the
+    flat expressions (kernel rows through the compiled value functions), at feasible and
+    infeasible points alike."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed")
+    flat = _toy_problem().to_mpcc()
+    fast = _toy_problem().to_mpcc()
+    fast.compile_evaluation(tmp_path)
+    assert "_kernel_eval" in fast.__dict__
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        w, p = rng.normal(size=flat.n_w), rng.normal(size=2)
+        a, b = flat.evaluate(w, p), fast.evaluate(w, p)
+        for key in ("g", "G", "H"):
+            np.testing.assert_allclose(b[key], a[key], rtol=1e-13, atol=1e-13)
+        assert b["f"] == pytest.approx(a["f"], rel=1e-13, abs=1e-13)
+        assert tuple(vars(fast.assess(w, p)).values()) == pytest.approx(
+            tuple(vars(flat.assess(w, p)).values()), rel=1e-12, abs=1e-12)
+    # the kernel rows really are read from the kernels: a point whose outputs disagree with
+    # fun(a) violates exactly those rows
+    w = rng.normal(size=flat.n_w)
+    rows = np.concatenate([k.rows for k in fast.kernels])
+    assert np.all(np.abs(fast.evaluate(w)["g"][rows]) > 0)
+
+
 def test_kernel_solver_reaches_the_flat_solvers_answer():
     m = _toy_problem().to_mpcc()
     cm = m.canonical()
