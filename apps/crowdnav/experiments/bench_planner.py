@@ -112,6 +112,7 @@ def bench_planner(planner_name: str = "sicnav-p", humans: int = 3, horizon: int 
                      "interactive_neighbours": cfg.interactive_neighbours,
                      "strategy": cfg.strategy, "backend": cfg.backend, "compile": cfg.compile,
                      "sigma": list(cfg.sigma), "realtime_iterations": cfg.realtime_iterations,
+                     "iterations": cfg.iterations,
                      "accept_unconverged": cfg.accept_unconverged,
                      "active_set_rounds": cfg.active_set_rounds,
                      # the planner fields this run changed (keywords)

@@ -15,6 +15,10 @@ STRATEGIES = tuple(bl.LOCAL_STRATEGIES)
 FORCE = (None, "failure", "timeout")
 SOLVE_MODES = ("mpcc", "active_set", "realtime", "implicit")
 MISSING_PRIVILEGED = ("error", "estimate")
+ITERATIONS = {"realtime": 8, "implicit": 3}
+"""Iterations per call of the real-time and implicit modes when ``realtime_iterations`` is None
+(docs/planner.md: 8 real-time iterations converge on their branch in most calls; 3 implicit
+iterations give a feasible, certified answer, and more rarely converge at N = 5, T = 8)."""
 
 
 PARTS = ("model", "solver", "scene")
@@ -101,37 +105,40 @@ class PlannerConfig:
     robot_orca_time_horizon: float = _scene(1.0)
     """Time horizon of the robot's own ORCA policy in the warm start."""
     # --- solver ---
-    solve_mode: str = _solver("realtime")
-    """Which solve comes first (`SOLVE_MODES`). "realtime" (default): Gauss-Newton SQP
-    iterations on the warm start's lower-level branch (`bilevel.MPCCSolver.solve_realtime`),
-    re-branched up to ``active_set_rounds`` times, IPOPT's branch solve when they do not
-    converge: the fastest mode that meets the quality bar of `docs/planner.md` (50 doorway test
-    scenes, N = 3 and 5, against "mpcc"). "mpcc": the penalty MPCC (``strategy``), the answer
-    plain IPOPT gives on the same problem, then the branch solve if it fails. "active_set":
-    IPOPT on the branch first (a branch-local answer, exact complementarity), then the penalty
-    MPCC. "implicit" (opt-in): the library's reduced-space strategy (`bilevel.ImplicitSolver`:
-    the humans' relaxed ORCA solved numerically inside each iteration and differentiated on
-    its active sets, the states evaluated forward, a dense QP over the controls and clearance
-    slacks; ``realtime_iterations`` and ``realtime_dual_tol`` apply), IPOPT's branch solve when
-    it does not converge. With ``fallback_solve`` the second solve runs when the first fails,
-    before the cascade falls back to the warm start."""
+    solve_mode: str = _solver("implicit")
+    """Which solve comes first (`SOLVE_MODES`). "implicit" (default since session 7): the
+    library's reduced-space strategy (`bilevel.ImplicitSolver`: the humans' relaxed ORCA
+    solved numerically inside each iteration and differentiated on its active sets, the states
+    evaluated forward, a dense QP over the controls and clearance slacks), with
+    ``accept_unconverged`` and ``unconverged_streak``, IPOPT's branch solve when its answer is
+    not usable: the fastest mode that meets the quality bar of `docs/planner.md` (50 doorway
+    test scenes, N = 3 and 5, against "mpcc"). "realtime": Gauss-Newton SQP iterations on the
+    warm start's lower-level branch (`bilevel.MPCCSolver.solve_realtime`), re-branched up to
+    ``active_set_rounds`` times, IPOPT's branch solve when they do not converge (the default
+    before). "mpcc": the penalty MPCC (``strategy``), the answer plain IPOPT gives on the same
+    problem, then the branch solve if it fails. "active_set": IPOPT on the branch first (a
+    branch-local answer, exact complementarity), then the penalty MPCC. With
+    ``fallback_solve`` the second solve runs when the first fails, before the cascade falls
+    back to the warm start."""
     fallback_solve: bool = _solver(True)
-    realtime_iterations: int = _solver(8)
-    """SQP iterations per call (and per re-branching round) at most in the real-time mode."""
+    realtime_iterations: int | None = _solver(None)
+    """SQP iterations per call at most in the real-time mode (per re-branching round) and the
+    implicit mode; None: the mode's default, `ITERATIONS` (8 real-time iterations, which
+    converge on their branch; 3 implicit ones, whose answers are accepted unconverged)."""
     realtime_dual_tol: float = _solver(1e-4)
     """Scaled dual residual of a converged real-time answer (its primal residual must be within
     ``tol``): the level IPOPT accepts here as "acceptable" (``100 * tol``)."""
-    accept_unconverged: bool = _solver(False)
+    accept_unconverged: bool = _solver(True)
     """Implicit mode: use the implicit iterations' answer also when they stop unconverged
     (line search stalled or ``realtime_iterations`` reached) if it is feasible (violation
     <= 1e-5, every lower level solved; its predictions are relaxed-ORCA argmins by
     construction) and passes the planner's tests (an objective no worse than the warm start's,
     the certificate); otherwise the fallback solve runs. Such answers count as not converged
     (`PlanResult.converged`)."""
-    unconverged_streak: int = _solver(0)
+    unconverged_streak: int = _solver(3)
     """With ``accept_unconverged``: after this many consecutive calls answered by unconverged
     implicit answers the next call does not accept one, so the fallback solve (or the fallback
-    plans) get their turn; 0 (default): no limit. An answer "no worse than the warm start" can
+    plans) get their turn (default 3); 0: no limit. An answer "no worse than the warm start" can
     be a standing plan call after call (doorway test scene 136, N = 5: 350 of 360 steps
     frozen); a limit trades speed for that (docs/planner.md, session 6)."""
     active_set_rounds: int = _solver(2)
@@ -190,11 +197,14 @@ class PlannerConfig:
                      "penalty_quadratic", "orca_radius_padding"):
             if not (number(getattr(self, name)) and getattr(self, name) >= 0):
                 raise bad(name, "a finite number >= 0")
-        for name, low in (("horizon", 1), ("max_iter", 1), ("realtime_iterations", 1),
-                          ("active_set_rounds", 0), ("unconverged_streak", 0)):
+        for name, low in (("horizon", 1), ("max_iter", 1), ("active_set_rounds", 0),
+                          ("unconverged_streak", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise bad(name, f"an integer >= {low}")
+        k = self.realtime_iterations
+        if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 1):
+            raise bad("realtime_iterations", "None or an integer >= 1")
         k = self.interactive_neighbours
         if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 0):
             raise bad("interactive_neighbours", "None or an integer >= 0")
@@ -219,6 +229,14 @@ class PlannerConfig:
             raise bad("cache_dir", "None or a path string")
         if not isinstance(self.nlp_options, dict):
             raise bad("nlp_options", "a dict of CasADi nlpsol options")
+
+    @property
+    def iterations(self) -> int:
+        """The iteration limit of this configuration's first solve (``realtime_iterations``,
+        or the mode's default `ITERATIONS`; 8 for the IPOPT modes, where it is unused)."""
+        if self.realtime_iterations is not None:
+            return self.realtime_iterations
+        return ITERATIONS.get(self.solve_mode, ITERATIONS["realtime"])
 
     def with_(self, **changes) -> PlannerConfig:
         return replace(self, **changes)

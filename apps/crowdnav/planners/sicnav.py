@@ -158,13 +158,13 @@ class SICNavPlanner:
         # this planner's real-time options (passed per call: the cached structure is shared
         # by planners whose options differ)
         self._realtime_options = bl.RealTimeOptions(
-            max_iter=config.realtime_iterations, tol=config.tol,
+            max_iter=config.iterations, tol=config.tol,
             dual_tol=config.realtime_dual_tol, rebranch_rounds=config.active_set_rounds)
         # the second-order reduced Hessian: with Gauss-Newton's the unicycle rollout's
         # curvature is lost and the iterations converge linearly (N = 3, T = 4: 30 iterations
         # where the second-order model needs 3-6, docs/realtime-plan.md)
         self._implicit_options = bl.ImplicitOptions(
-            max_iter=config.realtime_iterations, tol=config.tol,
+            max_iter=config.iterations, tol=config.tol,
             dual_tol=config.realtime_dual_tol, hessian="second_order")
         self.reset()
 

@@ -1,5 +1,6 @@
 """The re-layout changed no behaviour: `rollout` reproduces, bit for bit, the records (and
-metrics) of 20 doorway test episodes per policy and human model recorded before it (N = 3)."""
+metrics) of 20 doorway test episodes per policy and human model recorded before it (N = 3).
+SICNav-p's records were made with the then default solve, the real-time mode (`RECORDED`)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from crowdnav.sim import CrowdNavEnv, episode_metrics
 
 REFERENCE = json.loads((Path(__file__).parent / "data" / "relayout_digests.json").read_text())
 EPISODES = REFERENCE["episodes"]
+RECORDED = {"solve_mode": "realtime"}  # the planner configuration of the records
 
 
 def _digest(record) -> str:
@@ -27,7 +29,7 @@ def _check(policy: str, sim: str, scenarios=range(20)) -> None:
     if policy == "sicnav-p":
         from crowdnav.policies import make_policy
 
-        agent = make_policy("sicnav-p")
+        agent = make_policy("sicnav-p", **RECORDED)
     else:
         agent = policy
     for s in scenarios:

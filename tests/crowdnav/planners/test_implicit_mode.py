@@ -1,4 +1,4 @@
-"""SICNav's opt-in implicit mode (`solve_mode="implicit"`, `bilevel.ImplicitSolver`)."""
+"""SICNav's implicit mode (`solve_mode="implicit"`, `bilevel.ImplicitSolver`), the default."""
 
 from __future__ import annotations
 
@@ -20,17 +20,19 @@ def _env(humans=3, scenario_set=None):
 
 
 def test_implicit_mode_answers_and_certifies():
-    """N = 3 doorway test scene 0: the implicit iterations answer most calls; each answer is
-    converged, feasible for the full MPCC and certified (its predictions are relaxed-ORCA
-    argmins by construction; the certificate re-solves them with RVO2's lines)."""
-    planner = make_planner("sicnav-p", solve_mode="implicit")
+    """N = 3 doorway test scene 0, converged answers only (8 iterations): the implicit
+    iterations answer most calls; each answer is converged, feasible for the full MPCC and
+    certified (its predictions are relaxed-ORCA argmins by construction; the certificate
+    re-solves them with RVO2's lines)."""
+    planner = make_planner("sicnav-p", solve_mode="implicit", accept_unconverged=False,
+                           realtime_iterations=8)
     cfg = planner.config
     results, _ = planner_episode(planner, _env(), 0, 25)
     by = [r.status.split(":")[0] for r in results if r.branch == "solver"]
     assert by.count("implicit") >= 0.8 * len(results), by
     for r in results:
         st = r.info["realtime_stats"]
-        assert st and 1 <= st["iterations"] <= cfg.realtime_iterations
+        assert st and 1 <= st["iterations"] <= cfg.iterations
         if r.status.startswith("implicit"):
             assert st["converged"] and st["primal_residual"] <= cfg.tol
             assert r.certified
@@ -38,14 +40,14 @@ def test_implicit_mode_answers_and_certifies():
             assert certify(b.model, r.info["w"], p, r.info["scene"]) <= 1e-6
 
 
-def test_implicit_answers_match_the_default_mode_on_its_instances():
-    """On the instances of a default-mode episode (same warm starts), the implicit solve
-    reaches the default answer's objective: within 1e-4 relative (both stop at the planner's
-    dual tolerance 1e-4), or lower."""
-    planner = make_planner("sicnav-p")
+def test_implicit_answers_match_the_realtime_mode_on_its_instances():
+    """On the instances of a real-time-mode episode (same warm starts), the converging
+    implicit solve (8 iterations) reaches the real-time answer's objective: within 1e-4
+    relative (both stop at the planner's dual tolerance 1e-4), or lower."""
+    planner = make_planner("sicnav-p", solve_mode="realtime")
     results, _ = planner_episode(planner, _env(), 0, 12)
     cfg = planner.config
-    opts = bl.ImplicitOptions(max_iter=cfg.realtime_iterations, tol=cfg.tol,
+    opts = bl.ImplicitOptions(max_iter=cfg.iterations, tol=cfg.tol,
                               dual_tol=cfg.realtime_dual_tol, hessian="second_order")
     compared = 0
     for r in results:
@@ -69,9 +71,9 @@ def test_implicit_mode_passes_the_blocked_doorway():
 
 
 def test_unconverged_implicit_answers_are_used_only_when_asked_and_feasible():
-    """With one iteration per call most calls stop unconverged. By default those fall back to
-    IPOPT's branch solve; with ``accept_unconverged`` the implicit answer is used, reported as
-    not converged, feasible for the full MPCC and certified."""
+    """With one iteration per call most calls stop unconverged. Without ``accept_unconverged``
+    those fall back to IPOPT's branch solve; with it (the default) the implicit answer is
+    used, reported as not converged, feasible for the full MPCC and certified."""
     kept = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
                         accept_unconverged=True)
     results, _ = planner_episode(kept, _env(), 0, 12)
@@ -83,7 +85,8 @@ def test_unconverged_implicit_answers_are_used_only_when_asked_and_feasible():
         b, p, _ = r.info["instance"]
         assert b.nlp.evaluate(r.info["w"], p)[1] <= 1e-5
         assert r.objective <= r.warm_objective + 1e-6 * (1.0 + abs(r.warm_objective))
-    default = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1)
+    default = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
+                           accept_unconverged=False)
     results, _ = planner_episode(default, _env(), 0, 12)
     for r in results:
         if r.branch == "solver" and r.status.startswith("implicit"):

@@ -74,7 +74,7 @@ def test_realtime_mode_answers_by_its_iterations_and_certifies_them():
     _check_limits(results)
     by = [r.status.split(":")[0] for r in results if r.branch == "solver"]
     assert by.count("realtime") >= 0.6 * len(results), by
-    cap = cfg.realtime_iterations * (1 + cfg.active_set_rounds)
+    cap = cfg.iterations * (1 + cfg.active_set_rounds)
     for r in results:
         if r.branch == "solver":
             assert r.certified

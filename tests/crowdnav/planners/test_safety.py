@@ -224,22 +224,23 @@ def test_deadline_stop_ends_ipopt_at_its_deadline():
     assert solver.stats()["iter_count"] == 0 and stop.deadline is None
 
 
-@pytest.mark.parametrize("solve_mode", ["mpcc", "realtime"])
+@pytest.mark.parametrize("solve_mode", ["mpcc", "realtime", "implicit"])
 def test_every_solve_gets_the_calls_deadline(monkeypatch, solve_mode):
     """Each solve of the chain is handed start + budget (not a budget of its own), and IPOPT's
     stop callback holds the same deadline while it runs."""
     seen, stops = [], []
 
-    def spy(name):
-        real = getattr(bl.MPCCSolver, name)
+    def spy(cls, name):
+        real = getattr(cls, name)
 
         def wrapped(self, *args, deadline=None, **kwargs):
-            seen.append((name, deadline))
+            seen.append((f"{cls.__name__}.{name}", deadline))
             return real(self, *args, deadline=deadline, **kwargs)
-        monkeypatch.setattr(bl.MPCCSolver, name, wrapped)
+        monkeypatch.setattr(cls, name, wrapped)
 
     for name in ("solve", "solve_active_set", "solve_realtime"):
-        spy(name)
+        spy(bl.MPCCSolver, name)
+    spy(bl.ImplicitSolver, "solve")
     real_until = DeadlineStop.until
 
     def until(self, deadline):
@@ -262,8 +263,10 @@ def test_every_solve_gets_the_calls_deadline(monkeypatch, solve_mode):
         deadline = res.info["call_start"] + budget
         assert res.info["deadline"] == deadline
         assert [d for _, d in seen] == [deadline] * len(seen)
-        # the IPOPT solves (all but the real-time iterations) run under the stop callback
-        assert stops == [deadline] * sum(name != "solve_realtime" for name, _ in seen)
+        # the IPOPT solves (not the real-time or implicit iterations) run under the stop
+        # callback
+        ipopt = ("MPCCSolver.solve", "MPCCSolver.solve_active_set")
+        assert stops == [deadline] * sum(name in ipopt for name, _ in seen)
         obs, *_, info = env.step(a)
 
 
@@ -282,10 +285,11 @@ def test_a_late_answer_is_not_used(monkeypatch, caplog):
     monkeypatch.setattr(DeadlineStop, "eval", lambda self, arg: [0])  # let IPOPT finish
     env = _env()
     obs, info = env.reset(options={"scenario": 0})
-    on_time = make_planner("sicnav-p", fallback_solve=False)
+    on_time = make_planner("sicnav-p", solve_mode="realtime", fallback_solve=False)
     on_time(obs, info)
     assert on_time.last.branch == "solver"
-    planner = make_planner("sicnav-p", time_budget=0.5, fallback_solve=False)
+    planner = make_planner("sicnav-p", solve_mode="realtime", time_budget=0.5,
+                           fallback_solve=False)
     planner(obs, info)  # builds this budget's structure (in the call, so it takes the budget)
     planner.reset()
     with caplog.at_level(logging.WARNING, logger="crowdnav.planners.sicnav"):
@@ -319,7 +323,7 @@ def test_preferred_speed_zero_gives_a_finite_plan_without_warnings():
 @pytest.mark.parametrize("field, value, expected", [
     ("horizon", True, "an integer >= 1"), ("max_iter", False, "an integer >= 1"),
     ("interactive_neighbours", True, "None or an integer >= 0"),
-    ("realtime_iterations", True, "an integer >= 1"), ("dt", True, "a finite number > 0"),
+    ("realtime_iterations", True, "None or an integer >= 1"), ("dt", True, "a finite number > 0"),
     ("human_margin", False, "a finite number >= 0"),
     ("time_budget", True, "None or a finite number of seconds > 0"),
     ("sigma", (True,), "a non-empty tuple of finite numbers >= 0"),
