@@ -31,7 +31,6 @@ from .symbols import (
     as_bounds,
     as_expression_vector,
     as_symbol_vector,
-    bound_violation,
     casadi_name,
     check_depends_only_on,
 )
@@ -259,19 +258,33 @@ class MPCC:
         w = np.asarray(w, dtype=float).ravel()
         return self._violation(w, self.evaluate(w, p))
 
+    @cached_property
+    def _finite_bounds(self) -> tuple[np.ndarray, ...]:
+        """Positions (and values) of the finite bounds of w, g and the pairs' sign conditions:
+        `_violation` only looks there."""
+        def finite(lo, hi):
+            i, j = np.flatnonzero(np.isfinite(lo)), np.flatnonzero(np.isfinite(hi))
+            return i, lo[i], j, hi[j]
+        sign = np.flatnonzero(self._sign_G & np.isfinite(self.lbG))
+        return (*finite(self.lbw, self.ubw), *finite(self.lbg, self.ubg), sign,
+                self.lbG[sign], *finite(self.lbH, self.ubH))
+
     def _violation(self, w: np.ndarray, val: dict) -> float:
-        parts = [bound_violation(w, self.lbw, self.ubw),
-                 bound_violation(val["g"], self.lbg, self.ubg)]
-        G, H = val["G"], val["H"]
-        sign_G = self._sign_G
-        if G.size:
-            parts.append(np.where(sign_G, np.maximum(self.lbG - G, 0), 0.0))
-            parts.append(np.where(np.isfinite(self.lbH), np.maximum(self.lbH - H, 0), 0.0))
-            parts.append(np.where(np.isfinite(self.ubH), np.maximum(H - self.ubH, 0), 0.0))
-        allv = (
-            np.concatenate([np.nan_to_num(q, nan=np.inf) for q in parts]) if parts else np.zeros(0)
-        )
-        return float(allv.max()) if allv.size else 0.0
+        """Largest violation of a bound on w or g or of a pair's sign condition; NaN anywhere
+        reads as infinite."""
+        (wl, lbw, wu, ubw, gl, lbg, gu, ubg, gs, lbG, hl, lbH, hu, ubH) = self._finite_bounds
+        g, G, H = val["g"], val["G"], val["H"]
+        worst = 0.0
+        for lo, x in ((lbw, w[wl]), (lbg, g[gl]), (lbG, G[gs]), (lbH, H[hl])):
+            if x.size:
+                worst = max(worst, float(np.max(lo - x)))
+        for hi, x in ((ubw, w[wu]), (ubg, g[gu]), (ubH, H[hu])):
+            if x.size:
+                worst = max(worst, float(np.max(x - hi)))
+        if np.isnan(worst) or (np.isnan(w).any() or np.isnan(g).any() or np.isnan(G).any()
+                               or np.isnan(H).any()):
+            return np.inf
+        return worst
 
     # --- canonical form ----------------------------------------------------------------------
     def canonical(self) -> CanonicalMPCC:

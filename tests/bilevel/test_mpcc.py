@@ -79,6 +79,30 @@ def test_constraint_violation_covers_bounds_and_signs():
     assert m.constraint_violation(np.array([1.5, 0.0])) == pytest.approx(0.5)  # ubw and ubg
 
 
+def test_constraint_violation_equals_the_entrywise_definition():
+    """On random points of the mixed MPCC (every pair kind, bounds on w and g): the largest
+    of the entrywise bound violations of w, g, the sign conditions G >= lbG (not box pairs)
+    and lbH <= H <= ubH, computed here from scratch; NaN anywhere is infinite."""
+    w = ca.SX.sym("w", 10)
+    base = _mixed_mpcc()
+    m = bl.MPCC(w=w, f=ca.sumsqr(w), g=ca.vertcat(w[0] + w[1], w[2] * w[3]), lbg=[-1, -INF],
+                ubg=[1, 0.5], G=w[:5], H=w[5:] + ca.DM([0.0, 0.0, 0.0, 0.0, 1.0]),
+                lbG=base.lbG, lbH=base.lbH, ubH=base.ubH, lbw=[-2] * 5 + [-INF] * 5,
+                ubw=[2] * 10)
+    rng = np.random.default_rng(5)
+    box = np.array([k is bl.PairKind.BOX for k in m.kinds])
+    for _ in range(50):
+        x = rng.normal(scale=2.0, size=10)
+        v = m.evaluate(x)
+        parts = [m.lbw - x, x - m.ubw, m.lbg - v["g"], v["g"] - m.ubg,
+                 np.where(box, -np.inf, m.lbG - v["G"]), m.lbH - v["H"], v["H"] - m.ubH]
+        expected = max(0.0, max(float(np.max(q)) for q in parts))
+        assert m.constraint_violation(x) == pytest.approx(expected, abs=1e-15)
+    x = np.zeros(10)
+    x[7] = np.nan
+    assert m.constraint_violation(x) == np.inf
+
+
 def test_canonical_lifting_solves_box_mcp():
     # min (w0 - 2)^2 + (w1 - 3)^2 with G = w0 free against H = w1 in [0, 1]:
     # H = 1 needs G <= 0 (w0 <= 0): best (0, 1), f = 8; H = 0 needs w0 >= 0: (2, 0), f = 9;

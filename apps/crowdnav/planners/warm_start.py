@@ -162,30 +162,31 @@ class Rollout:
 def fill_slacks(m: MPCModel, w: np.ndarray, p: np.ndarray) -> None:
     """Set the soft-constraint slacks to the smallest feasible values (in place)."""
     key, cfg = m.key, m.cfg
-    T, N, S = key.horizon, key.n_orca + key.n_cv, key.n_segments
+    T, N = key.horizon, key.n_orca + key.n_cv
     _, X, H = m.unpack(w, p)
-    idx = iter(m.slack_index)  # s_h (t, j), then s_o (t, i), as declared
+    idx = np.asarray(m.slack_index, dtype=np.int64)  # s_h (t, j), then s_o (t, i), as declared
     hr = np.asarray(key.human_radii, float)
-    for t in range(1, T + 1):
-        for j in range(N):
-            d = key.robot_radius + hr[j] + cfg.human_margin
-            w[next(idx)] = max(0.0, d * d - float(np.sum((X[t, :2] - H[j, t]) ** 2)))
-    segs = m.layout.segments(p)
-    clear = key.robot_radius + cfg.obstacle_margin
-    for t in range(1, T + 1):
-        d = segment_distances(X[t, :2], segs)
-        for i in range(S):
-            w[next(idx)] = max(0.0, clear * clear - float(d[i]) ** 2)
+    d = key.robot_radius + hr + cfg.human_margin  # (N,)
+    diff = X[1:, None, :2] - np.swapaxes(H[:, 1:], 0, 1)  # (T, N, 2)
+    dist2 = diff[..., 0] ** 2 + diff[..., 1] ** 2
+    w[idx[:T * N]] = np.maximum(0.0, (d * d)[None, :] - dist2).ravel()
+    if key.n_segments:
+        clear = key.robot_radius + cfg.obstacle_margin
+        dist = segment_distances(X[1:, :2], m.layout.segments(p))  # (T, S)
+        w[idx[T * N:]] = np.maximum(0.0, clear * clear - dist ** 2).ravel()
 
 
 def segment_distances(point: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Distances (S,) from a point to each segment (S, 2, 2), as the MPC's clearance rows
-    measure them (closest point, degenerate segments as points)."""
+    """Distances from a point (2,) to each segment (S, 2, 2), as the MPC's clearance rows
+    measure them (closest point, degenerate segments as points): (S,); for points (K, 2),
+    (K, S)."""
     segs = np.asarray(segments, float).reshape(-1, 2, 2)
     a, e = segs[:, 0], segs[:, 1] - segs[:, 0]
-    lam = np.clip(np.einsum("sd,sd->s", point - a, e)
-                  / np.maximum(np.einsum("sd,sd->s", e, e), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(point - a - lam[:, None] * e, axis=1)
+    q = np.asarray(point, float)[..., None, :] - a  # (..., S, 2)
+    ee = np.maximum(e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1], 1e-12)
+    lam = np.clip((q[..., 0] * e[:, 0] + q[..., 1] * e[:, 1]) / ee, 0.0, 1.0)
+    r = q - lam[..., None] * e
+    return np.sqrt(r[..., 0] ** 2 + r[..., 1] ** 2)
 
 
 def keeps_clearance(U: np.ndarray, X: np.ndarray, H: np.ndarray, human_radii: np.ndarray,
