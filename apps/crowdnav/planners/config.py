@@ -15,6 +15,7 @@ STRATEGIES = tuple(bl.LOCAL_STRATEGIES)
 FORCE = (None, "failure", "timeout")
 SOLVE_MODES = ("mpcc", "active_set", "realtime", "implicit")
 MISSING_PRIVILEGED = ("error", "estimate")
+STREAK_COUNTS = ("any", "standing")
 ITERATIONS = {"realtime": 8, "implicit": 3}
 """Iterations per call of the real-time and implicit modes when ``realtime_iterations`` is None
 (docs/planner.md: 8 real-time iterations converge on their branch in most calls; 3 implicit
@@ -141,6 +142,10 @@ class PlannerConfig:
     plans) get their turn (default 3); 0: no limit. An answer "no worse than the warm start" can
     be a standing plan call after call (doorway test scene 136, N = 5: 350 of 360 steps
     frozen); a limit trades speed for that (docs/planner.md, session 6)."""
+    streak_counts: str = _solver("any")
+    """Which accepted unconverged answers ``unconverged_streak`` counts (`STREAK_COUNTS`):
+    "any", or only "standing" ones, whose command's speed is below the frozen-robot speed of
+    the metrics (`crowdnav.sim.metrics.FROZEN_SPEED`): the failure the limit is for."""
     active_set_rounds: int = _solver(2)
     """Re-branching rounds after the first branch solve, in the real-time and active-set modes
     (`bilevel.ActiveSetSolver.rebranch`: biactive pairs whose fixed side's multiplier says it
@@ -215,7 +220,8 @@ class PlannerConfig:
         for name, choices in (("predictions", PREDICTIONS), ("human_pref_rule", HUMAN_PREF_RULES),
                               ("solve_mode", SOLVE_MODES), ("backend", BACKENDS),
                               ("strategy", STRATEGIES), ("force", FORCE),
-                              ("missing_privileged", MISSING_PRIVILEGED)):
+                              ("missing_privileged", MISSING_PRIVILEGED),
+                              ("streak_counts", STREAK_COUNTS)):
             if getattr(self, name) not in choices:
                 raise bad(name, f"one of {choices}")
         if not (isinstance(self.sigma, tuple | list) and self.sigma

@@ -30,6 +30,7 @@ import numpy as np
 
 import bilevel as bl
 from crowdnav.robot import UnicycleLimits
+from crowdnav.sim.metrics import FROZEN_SPEED
 from crowdnav.sim.observation import Observation
 
 from .config import CONFIGURATIONS, PRESETS, PlannerConfig, structure_fields
@@ -389,6 +390,8 @@ class SICNavPlanner:
             return res
         U, X, H = UXH
         unconverged = branch == "solver" and not out.is_converged
+        if cfg.streak_counts == "standing":
+            unconverged = unconverged and abs(float(U[0, 0])) < FROZEN_SPEED
         self._unconverged_streak = self._unconverged_streak + 1 if unconverged else 0
         preds = np.zeros((o.n_humans, key.horizon, 2))
         preds[list(scene.order)] = H[:, 1:]
