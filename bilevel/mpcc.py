@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import enum
 import json
+import logging
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -34,6 +35,8 @@ from .symbols import (
     casadi_name,
     check_depends_only_on,
 )
+
+log = logging.getLogger(__name__)
 
 INF = np.inf
 
@@ -214,15 +217,21 @@ class MPCC:
         `bilevel.kernels.compile_functions`) and the rest in CasADi's VM: the same values as
         the flat expressions (up to rounding), faster where the kernels dominate g (SICNav at
         N = 5, T = 8: 0.34 ms against 0.95 ms per evaluation). Without kernels nothing
-        changes. The solvers' ``compile_kernels=True`` calls it."""
+        changes; without a compiler (gcc) a warning, and the flat evaluation stays. The solvers'
+        ``compile_kernels=True`` calls it."""
         if not self.kernels or "_kernel_eval" in self.__dict__:
             return
         from .kernels import kernel_evaluation
 
-        fun = kernel_evaluation(self.w, self.p, [self.f, self.G, self.H], self.g,
-                                list(self.kernels), compile=True,
-                                cache_dir=None if cache_dir is None else Path(cache_dir),
-                                name=self.name)
+        try:
+            fun = kernel_evaluation(self.w, self.p, [self.f, self.G, self.H], self.g,
+                                    list(self.kernels), compile=True,
+                                    cache_dir=None if cache_dir is None else Path(cache_dir),
+                                    name=self.name)
+        except RuntimeError as exc:  # no compiler: the flat evaluation stays
+            log.warning("kernel compilation failed, evaluating %s in CasADi's VM: %s",
+                        self.name, exc)
+            return
         self.__dict__["_kernel_eval"] = BufferedFunction(fun)
 
     def index_of(self, expr: ca.SX) -> np.ndarray:
