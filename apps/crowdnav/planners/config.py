@@ -142,6 +142,11 @@ class PlannerConfig:
     plans) get their turn (default 3); 0: no limit. An answer "no worse than the warm start" can
     be a standing plan call after call (doorway test scene 136, N = 5: 350 of 360 steps
     frozen); a limit trades speed for that (docs/planner.md, session 6)."""
+    streak_iterations: int = _solver(0)
+    """What the call at the ``unconverged_streak`` limit does: 0 (default): it refuses
+    unconverged answers (IPOPT's branch solve answers, if ``fallback_solve``); k > 0: its
+    implicit iterations run up to k (bounded, no IPOPT) and their answer is used under the
+    usual tests. The streak starts again after that call."""
     streak_counts: str = _solver("any")
     """Which accepted unconverged answers ``unconverged_streak`` counts (`STREAK_COUNTS`):
     "any", or only "standing" ones, whose command's speed is below the frozen-robot speed of
@@ -203,7 +208,7 @@ class PlannerConfig:
             if not (number(getattr(self, name)) and getattr(self, name) >= 0):
                 raise bad(name, "a finite number >= 0")
         for name, low in (("horizon", 1), ("max_iter", 1), ("active_set_rounds", 0),
-                          ("unconverged_streak", 0)):
+                          ("unconverged_streak", 0), ("streak_iterations", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise bad(name, f"an integer >= {low}")

@@ -24,7 +24,7 @@ import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -173,6 +173,7 @@ class SICNavPlanner:
         """Forget the previous plan (call between episodes)."""
         self._prev_controls: np.ndarray | None = None
         self._unconverged_streak = 0  # consecutive calls on accepted unconverged answers
+        self._longer = False  # this call runs streak_iterations implicit iterations
         self._prev_key: StructureKey | None = None
         self.last: PlanResult | None = None
         self._warned: set[str] = set()  # the warnings given this episode (once each)
@@ -320,6 +321,7 @@ class SICNavPlanner:
                      scene.human_v[:No], scene.targets, scene.speeds,
                      scene.human_p[No:], scene.human_v[No:], scene.segments)
         deadline = None if cfg.time_budget is None else t_start + cfg.time_budget
+        self._longer = False
         # warm starts: the ORCA rollout, and the previous plan shifted by one step; the cheaper
         # feasible one starts the solve (in every mode: starting the real-time mode from the
         # shifted plan alone raised the collision frequency 5x, docs/planner.md)
@@ -338,11 +340,15 @@ class SICNavPlanner:
             out = SolveOutcome(start[1], False, "forced_failure", 0, math.inf, math.inf,
                                math.inf, 0.0)
         else:
+            # the streak limit (a standing plan can be "no worse" call after call): this
+            # call refuses unconverged answers, or runs longer implicit iterations
+            at_limit = 0 < cfg.unconverged_streak <= self._unconverged_streak
+            self._longer = at_limit and cfg.streak_iterations > 0
+
             def usable(o: SolveOutcome) -> bool:
                 # an unconverged answer (accept_unconverged) must pass the planner's tests
-                # here, so that a rejected one still leaves the fallback solve its turn; and
-                # not too many calls in a row (a standing plan can be "no worse" forever)
-                if 0 < cfg.unconverged_streak <= self._unconverged_streak:
+                # here, so that a rejected one still leaves the fallback solve its turn
+                if at_limit and not self._longer:
                     return False
                 if not o.objective <= start[2] + 1e-6 * (1.0 + abs(start[2])):
                     return False
@@ -392,7 +398,8 @@ class SICNavPlanner:
         unconverged = branch == "solver" and not out.is_converged
         if cfg.streak_counts == "standing":
             unconverged = unconverged and abs(float(U[0, 0])) < FROZEN_SPEED
-        self._unconverged_streak = self._unconverged_streak + 1 if unconverged else 0
+        self._unconverged_streak = (self._unconverged_streak + 1 if unconverged and not
+                                    self._longer else 0)
         preds = np.zeros((o.n_humans, key.horizon, 2))
         preds[list(scene.order)] = H[:, 1:]
         self._prev_controls, self._prev_key = U.copy(), key
@@ -461,7 +468,10 @@ class SICNavPlanner:
         if kind == "realtime":
             return nlp.solve_realtime(p, w0, self._realtime_options, deadline)
         if kind == "implicit":
-            return nlp.solve_implicit(p, w0, self._implicit_options, deadline,
+            options = self._implicit_options
+            if self._longer:
+                options = replace(options, max_iter=self.config.streak_iterations)
+            return nlp.solve_implicit(p, w0, options, deadline,
                                       self.config.accept_unconverged)
         return nlp.solve_active_set(p, w0, self.config.active_set_rounds, deadline)
 
