@@ -138,15 +138,16 @@ class PlannerConfig:
     (`PlanResult.converged`)."""
     unconverged_streak: int = _solver(3)
     """With ``accept_unconverged``: after this many consecutive calls answered by unconverged
-    implicit answers the next call does not accept one, so the fallback solve (or the fallback
-    plans) get their turn (default 3); 0: no limit. An answer "no worse than the warm start" can
-    be a standing plan call after call (doorway test scene 136, N = 5: 350 of 360 steps
-    frozen); a limit trades speed for that (docs/planner.md, session 6)."""
-    streak_iterations: int = _solver(0)
-    """What the call at the ``unconverged_streak`` limit does: 0 (default): it refuses
-    unconverged answers (IPOPT's branch solve answers, if ``fallback_solve``); k > 0: its
-    implicit iterations run up to k (bounded, no IPOPT) and their answer is used under the
-    usual tests. The streak starts again after that call."""
+    implicit answers (default 3; 0: no limit) the next call runs longer
+    (``streak_iterations``) or refuses them. An answer "no worse than the warm start" can be a
+    standing plan call after call (doorway test scene 136, N = 5: 350 of 360 steps frozen
+    without a limit; 28 steps, none frozen, with the default)."""
+    streak_iterations: int = _solver(8)
+    """What the call at the ``unconverged_streak`` limit does: k > 0 (default 8): its implicit
+    iterations run up to k and their answer is used under the usual tests (IPOPT's branch
+    solve only if it is rejected); 0: it refuses unconverged answers, so IPOPT's branch solve
+    answers it (if ``fallback_solve``; p95 1586 against 350 ms at N = 5, T = 8, the same
+    quality bar met, docs/planner.md). The streak starts again after that call."""
     streak_counts: str = _solver("any")
     """Which accepted unconverged answers ``unconverged_streak`` counts (`STREAK_COUNTS`):
     "any", or only "standing" ones, whose command's speed is below the frozen-robot speed of

@@ -151,10 +151,11 @@ def test_a_rejected_unconverged_answer_leaves_the_fallback_solve_its_turn():
 
 
 def test_accepted_unconverged_answers_do_not_run_forever():
-    """``unconverged_streak``: at most that many calls in a row run on accepted unconverged
-    answers; the next call gets a converged answer or a fallback."""
+    """``unconverged_streak`` with ``streak_iterations=0``: at most that many calls in a row
+    run on accepted unconverged answers; the next call gets a converged answer or a
+    fallback."""
     planner = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
-                           accept_unconverged=True, unconverged_streak=2)
+                           accept_unconverged=True, unconverged_streak=2, streak_iterations=0)
     results, _ = planner_episode(planner, _env(), 1, 20)
     run = longest = 0
     for r in results:
@@ -163,3 +164,26 @@ def test_accepted_unconverged_answers_do_not_run_forever():
     assert longest == 2  # reached, never exceeded
     with pytest.raises(ValueError, match="unconverged_streak"):
         make_planner("sicnav-p", unconverged_streak=-1)
+
+
+def test_the_call_at_the_streak_limit_iterates_longer_when_asked():
+    """``streak_iterations``: with one implicit iteration per call and a streak limit of 2, the
+    call after two accepted unconverged answers in a row runs up to 5 iterations (no other
+    call can run more than one) and its answer is used without IPOPT; the streak then starts
+    again."""
+    planner = make_planner("sicnav-p", realtime_iterations=1, unconverged_streak=2,
+                           streak_iterations=5, fallback_solve=False)
+    results, _ = planner_episode(planner, _env(), 1, 20)
+    run, longer = 0, 0
+    for r in results:
+        its = r.info["realtime_stats"].get("iterations", 0)
+        if run >= 2:
+            assert 1 <= its <= 5, (its, r.status)
+            longer += its > 1
+            run = 0
+        else:
+            assert its <= 1, (its, r.status)
+            run = run + 1 if (r.branch == "solver" and not r.converged) else 0
+    assert longer >= 1
+    with pytest.raises(ValueError, match="streak_iterations"):
+        make_planner("sicnav-p", streak_iterations=-1)
