@@ -139,15 +139,10 @@ def build_nlp_solver(
 
 def kernel_derivatives(nlp: RelaxedNLP, kernels: Sequence[KernelRows], compile_kernels: bool,
                        kernel_cache: str | None, name: str):
-    """`structured_derivatives` of `nlp`, compiled when asked; when compilation fails (no gcc)
-    the same derivatives run in CasADi's VM, with a warning."""
-    if compile_kernels:
-        try:
-            return structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, list(kernels),
-                                          compile=True, cache_dir=kernel_cache, name=name)
-        except RuntimeError as exc:
-            log.warning("kernel compilation failed, using CasADi's VM: %s", exc)
-    return structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, list(kernels), name=name)
+    """`structured_derivatives` of `nlp`, compiled when asked (without gcc in CasADi's VM,
+    with a warning: `bilevel.kernels.compiled_or_vm`)."""
+    return structured_derivatives(nlp.x, nlp.p, nlp.f, nlp.g, list(kernels),
+                                  compile=compile_kernels, cache_dir=kernel_cache, name=name)
 
 
 def _nlpsol(name: str, backend: str, problem: dict, opts: dict, user: dict) -> ca.Function:

@@ -228,6 +228,22 @@ def compile_functions(functions: list[ca.Function], tag: str, cache_dir: Path | 
     return [ca.external(f.name(), str(so)) for f in functions]
 
 
+def compiled_or_vm(functions: list[ca.Function], tag: str, cache_dir: Path | None = None,
+                   with_jacobians: int = 0, what: str = "kernels") -> list[ca.Function]:
+    """`compile_functions`, or the functions themselves (CasADi's VM) with a warning when
+    compiling fails (no gcc): the one fallback every compiled path uses."""
+    try:
+        return compile_functions(functions, tag, cache_dir, with_jacobians=with_jacobians)
+    except RuntimeError as exc:
+        log.warning("kernel compilation failed, running %s in CasADi's VM: %s", what, exc)
+        return list(functions)
+
+
+def kernel_tag(fun: ca.Function, prefix: str = "kernel") -> str:
+    """The cache tag of a kernel function: its name and a hash of its serialisation."""
+    return f"{prefix}_{fun.name()}_{hashlib.sha256(fun.serialize().encode()).hexdigest()[:10]}"
+
+
 def _sparse(rows, cols, values, shape: tuple[int, int]) -> ca.DM:
     """A sparse DM from triplets (any order; no duplicates)."""
     rows, cols = np.asarray(rows, dtype=int).ravel(), np.asarray(cols, dtype=int).ravel()
@@ -308,9 +324,9 @@ def kernel_evaluation(x: ca.SX, p: ca.SX, outputs: list[ca.SX], g: ca.SX,
                       cache_dir: Path | None = None, name: str = "nlp") -> ca.Function:
     """(x, p) -> (``g``, *``outputs``), every output dense, with ``g``'s kernel rows evaluated
     as ``z_k - fun(a_k)`` by the kernel's own value function mapped over its instances (with
-    ``compile=True`` compiled to C, the same library `structured_derivatives` builds) and the
-    other rows and outputs by CasADi's VM. The same values as the flat expressions (up to rounding):
-    faster only when the kernels are compiled (SICNav at N = 5, T = 8: 0.34 ms against 0.95 ms)."""
+    ``compile=True`` compiled to C, the same library `structured_derivatives` builds;
+    RuntimeError without gcc) and the other rows and outputs by CasADi's VM. The same values
+    as the flat expressions (up to rounding); faster only when compiled."""
     n_x, n_g = int(x.numel()), int(g.numel())
     is_kernel_row = np.zeros(n_g, dtype=bool)
     for kb in kernels:
@@ -329,7 +345,7 @@ def kernel_evaluation(x: ca.SX, p: ca.SX, outputs: list[ca.SX], g: ca.SX,
         arguments = ca.horzcat(*[kb.arguments for kb in group])
         m, n_a = int(arguments.size2()), group[0].n_a
         var, coef, const = _selection(ca.vec(arguments), x, p, label)
-        tag = f"kernel_{fun.name()}_{hashlib.sha256(fun.serialize().encode()).hexdigest()[:10]}"
+        tag = kernel_tag(fun)
         d = _kernel_derivatives(fun, tag)
         value = d.value
         if compile:  # the library structured_derivatives compiles (one cache entry)
@@ -384,11 +400,11 @@ def structured_derivatives(x: ca.SX, p: ca.SX, f: ca.SX, g: ca.SX, kernels: list
         m = int(arguments.size2())
         args = ca.vec(arguments)  # column-major: entry e of instance k at k n_a + e
         var, coef, const = _selection(args, x, p, label)
-        tag = f"kernel_{fun.name()}_{hashlib.sha256(fun.serialize().encode()).hexdigest()[:10]}"
+        tag = kernel_tag(fun)
         d = _kernel_derivatives(fun, tag)
         fns = [d.value, d.jac, d.hess]
         if compile:
-            fns = compile_functions(fns, tag, cache_dir, with_jacobians=1)
+            fns = compiled_or_vm(fns, tag, cache_dir, with_jacobians=1)
         val_f, jac_f, hess_f = (fn.map(m) for fn in fns)
         sel = np.flatnonzero(var >= 0)
         S = _sparse(sel, var[sel], coef[sel], (n_a * m, n_x))

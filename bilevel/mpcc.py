@@ -25,7 +25,7 @@ import numpy as np
 
 from .errors import DeclarationError, MPCCFormatError
 from .fast_eval import BufferedFunction
-from .kernels import KernelRows, check_kernel_rows
+from .kernels import KernelRows, check_kernel_rows, kernel_evaluation
 from .stages import StageMap, check_stage_map
 from .symbols import (
     SymbolIndex,
@@ -205,8 +205,8 @@ class MPCC:
         thread-safe (give each thread its own MPCC, e.g. a `copy.deepcopy`)."""
         p = self.p0 if p is None else np.asarray(p, dtype=float).ravel()
         w = np.asarray(w, dtype=float).ravel()
-        if "_kernel_eval" in self.__dict__:
-            g, f, G, H = (v.copy() for v in self._kernel_eval(w, p))
+        if self.__dict__.get("_kernel_eval") is not None:  # compile_evaluation
+            g, f, G, H = (v.copy() for v in self.__dict__["_kernel_eval"](w, p))
         else:
             f, g, G, H = (v.copy() for v in self._buffered(w, p))
         return {"f": f[0] if f.size else 0.0, "g": g, "G": G, "H": H}
@@ -215,14 +215,12 @@ class MPCC:
         """From now on evaluate the kernel rows of g (`kernels`) with the kernels' compiled
         value functions (gcc, cached on disk with the kernels' derivatives, see
         `bilevel.kernels.compile_functions`) and the rest in CasADi's VM: the same values as
-        the flat expressions (up to rounding), faster where the kernels dominate g (SICNav at
-        N = 5, T = 8: 0.34 ms against 0.95 ms per evaluation). Without kernels nothing
-        changes; without a compiler (gcc) a warning, and the flat evaluation stays. The solvers'
-        ``compile_kernels=True`` calls it."""
+        the flat expressions (up to rounding), faster where the kernels dominate g
+        (docs/bilevel.md, "Kernels"). Without kernels nothing changes; without gcc a warning
+        (once), and the flat evaluation stays. `MPCCSolver` and `ImplicitSolver` with
+        ``compile_kernels=True`` call it."""
         if not self.kernels or "_kernel_eval" in self.__dict__:
             return
-        from .kernels import kernel_evaluation
-
         try:
             fun = kernel_evaluation(self.w, self.p, [self.f, self.G, self.H], self.g,
                                     list(self.kernels), compile=True,
@@ -231,6 +229,7 @@ class MPCC:
         except RuntimeError as exc:  # no compiler: the flat evaluation stays
             log.warning("kernel compilation failed, evaluating %s in CasADi's VM: %s",
                         self.name, exc)
+            self.__dict__["_kernel_eval"] = None  # not tried again
             return
         self.__dict__["_kernel_eval"] = BufferedFunction(fun)
 
@@ -274,15 +273,18 @@ class MPCC:
         def finite(lo, hi):
             i, j = np.flatnonzero(np.isfinite(lo)), np.flatnonzero(np.isfinite(hi))
             return i, lo[i], j, hi[j]
-        sign = np.flatnonzero(self._sign_G & np.isfinite(self.lbG))
+        sign = np.flatnonzero(self._sign_G)  # every pair but box pairs: G >= lbG = 0
         return (*finite(self.lbw, self.ubw), *finite(self.lbg, self.ubg), sign,
                 self.lbG[sign], *finite(self.lbH, self.ubH))
 
     def _violation(self, w: np.ndarray, val: dict) -> float:
-        """Largest violation of a bound on w or g or of a pair's sign condition; NaN anywhere
-        reads as infinite."""
+        """Largest violation of a bound on w or g or of a pair's sign condition; a non-finite
+        value anywhere in w, g, G or H reads as an infinite violation."""
         (wl, lbw, wu, ubw, gl, lbg, gu, ubg, gs, lbG, hl, lbH, hu, ubH) = self._finite_bounds
         g, G, H = val["g"], val["G"], val["H"]
+        if not (np.isfinite(w).all() and np.isfinite(g).all() and np.isfinite(G).all()
+                and np.isfinite(H).all()):
+            return np.inf
         worst = 0.0
         for lo, x in ((lbw, w[wl]), (lbg, g[gl]), (lbG, G[gs]), (lbH, H[hl])):
             if x.size:
@@ -290,9 +292,6 @@ class MPCC:
         for hi, x in ((ubw, w[wu]), (ubg, g[gu]), (ubH, H[hu])):
             if x.size:
                 worst = max(worst, float(np.max(x - hi)))
-        if np.isnan(worst) or (np.isnan(w).any() or np.isnan(g).any() or np.isnan(G).any()
-                               or np.isnan(H).any()):
-            return np.inf
         return worst
 
     # --- canonical form ----------------------------------------------------------------------

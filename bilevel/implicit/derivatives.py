@@ -3,21 +3,17 @@
 from __future__ import annotations
 
 import hashlib
-import logging
 
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from .. import kernels as kernel_module
 from ..fast_eval import BufferedFunction
-from ..kernels import _group_by_function, _kernel_derivatives, _selection
+from ..kernels import _group_by_function, _kernel_derivatives, _selection, compiled_or_vm
 from ..lower_level import ConvexLowerLevel
 from ..symbols import casadi_name
 from .forward import _Step
 from .options import ImplicitOptions
-
-log = logging.getLogger(__name__)
 
 
 def _csc(s: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
@@ -157,11 +153,7 @@ class _Derivatives:
             kd = _kernel_derivatives(fun, tag)
             jac, hess = kd.jac, kd.hess
             if self._compile:
-                try:
-                    jac, hess = kernel_module.compile_functions([jac, hess], tag,
-                                                                self._kernel_cache)
-                except RuntimeError as exc:  # no compiler: CasADi's VM, as build_nlp_solver
-                    log.warning("kernel compilation failed, using CasADi's VM: %s", exc)
+                jac, hess = compiled_or_vm([jac, hess], tag, self._kernel_cache)
             k_e = np.arange(n_a * m)  # entry e of instance k at k n_a + e
             k_of = k_e // n_a
             pairs = np.flatnonzero(var >= 0)

@@ -81,11 +81,30 @@ def test_compiled_evaluation_gives_the_flat_values(tmp_path):
         assert b["f"] == pytest.approx(a["f"], rel=1e-13, abs=1e-13)
         assert tuple(vars(fast.assess(w, p)).values()) == pytest.approx(
             tuple(vars(flat.assess(w, p)).values()), rel=1e-12, abs=1e-12)
-    # the kernel rows really are read from the kernels: a point whose outputs disagree with
-    # fun(a) violates exactly those rows
-    w = rng.normal(size=flat.n_w)
-    rows = np.concatenate([k.rows for k in fast.kernels])
-    assert np.all(np.abs(fast.evaluate(w)["g"][rows]) > 0)
+    # the flat function was never built: every value above came from the kernel evaluation
+    assert "_buffered" not in fast.__dict__ and "_buffered" in flat.__dict__
+
+
+def test_compiled_evaluation_without_gcc_keeps_the_flat_one(monkeypatch, caplog):
+    """No compiler: one warning, the flat evaluation stays, and it is not tried again."""
+    import bilevel.kernels as kernels
+
+    calls = []
+
+    def no_gcc(*args, **kwargs):
+        calls.append(1)
+        raise RuntimeError("compiling kernels failed: gcc: not found")
+
+    monkeypatch.setattr(kernels, "compile_functions", no_gcc)
+    m = _toy_problem().to_mpcc()
+    with caplog.at_level("WARNING"):
+        m.compile_evaluation()
+        m.compile_evaluation()
+    assert len(calls) == 1
+    assert sum("kernel compilation failed" in r.message for r in caplog.records) == 1
+    w = np.linspace(-1, 1, m.n_w)
+    assert np.array_equal(m.evaluate(w, np.zeros(2))["g"],
+                          _toy_problem().to_mpcc().evaluate(w, np.zeros(2))["g"])
 
 
 def test_kernel_solver_reaches_the_flat_solvers_answer():

@@ -80,9 +80,10 @@ def test_constraint_violation_covers_bounds_and_signs():
 
 
 def test_constraint_violation_equals_the_entrywise_definition():
-    """On random points of the mixed MPCC (every pair kind, bounds on w and g): the largest
-    of the entrywise bound violations of w, g, the sign conditions G >= lbG (not box pairs)
-    and lbH <= H <= ubH, computed here from scratch; NaN anywhere is infinite."""
+    """On random points of an MPCC with standard, upper-only and box pairs and bounds on w and
+    g: the largest of the entrywise bound violations of w, g, the sign conditions G >= lbG
+    (not box pairs) and lbH <= H <= ubH, computed here from scratch; a non-finite value
+    anywhere (also where no finite bound looks) is an infinite violation."""
     w = ca.SX.sym("w", 10)
     base = _mixed_mpcc()
     m = bl.MPCC(w=w, f=ca.sumsqr(w), g=ca.vertcat(w[0] + w[1], w[2] * w[3]), lbg=[-1, -INF],
@@ -98,9 +99,12 @@ def test_constraint_violation_equals_the_entrywise_definition():
                  np.where(box, -np.inf, m.lbG - v["G"]), m.lbH - v["H"], v["H"] - m.ubH]
         expected = max(0.0, max(float(np.max(q)) for q in parts))
         assert m.constraint_violation(x) == pytest.approx(expected, abs=1e-15)
-    x = np.zeros(10)
-    x[7] = np.nan
-    assert m.constraint_violation(x) == np.inf
+    for i, value in ((6, np.nan), (3, np.nan), (7, -np.inf)):
+        # H_1 = w_6 (finite bounds); G_3 = w_3 of a box pair (no sign condition); H_2 = w_7 of
+        # the upper-only pair at -inf, where neither lbH nor lbw is finite
+        x = np.zeros(10)
+        x[i] = value
+        assert m.constraint_violation(x) == np.inf, (i, value)
 
 
 def test_canonical_lifting_solves_box_mcp():

@@ -144,10 +144,12 @@ class PlannerConfig:
     without a limit; 28 steps, none frozen, with the default)."""
     streak_iterations: int = _solver(8)
     """What the call at the ``unconverged_streak`` limit does: k > 0 (default 8): its implicit
-    iterations run up to k and their answer is used under the usual tests (IPOPT's branch
-    solve only if it is rejected); 0: it refuses unconverged answers, so IPOPT's branch solve
-    answers it (if ``fallback_solve``; p95 1586 against 350 ms at N = 5, T = 8, the same
-    quality bar met, docs/planner.md). The streak starts again after that call."""
+    iterations run up to max(k, ``iterations``) and their answer is used under the usual tests
+    (IPOPT's branch solve only if it is rejected); the streak then starts again, unless that
+    answer is still unconverged and standing: then the next call refuses unconverged answers.
+    0: the call at the limit refuses them, so IPOPT's branch solve answers it (if
+    ``fallback_solve``; the p95 at N = 5, T = 8 is 4.5x that of the default, docs/planner.md,
+    session 7)."""
     streak_counts: str = _solver("any")
     """Which accepted unconverged answers ``unconverged_streak`` counts (`STREAK_COUNTS`):
     "any", or only "standing" ones, whose command's speed is below the frozen-robot speed of

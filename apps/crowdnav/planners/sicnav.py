@@ -173,7 +173,7 @@ class SICNavPlanner:
         """Forget the previous plan (call between episodes)."""
         self._prev_controls: np.ndarray | None = None
         self._unconverged_streak = 0  # consecutive calls on accepted unconverged answers
-        self._longer = False  # this call runs streak_iterations implicit iterations
+        self._refuse_next = False  # the next call refuses unconverged answers (see _streak)
         self._prev_key: StructureKey | None = None
         self.last: PlanResult | None = None
         self._warned: set[str] = set()  # the warnings given this episode (once each)
@@ -321,7 +321,6 @@ class SICNavPlanner:
                      scene.human_v[:No], scene.targets, scene.speeds,
                      scene.human_p[No:], scene.human_v[No:], scene.segments)
         deadline = None if cfg.time_budget is None else t_start + cfg.time_budget
-        self._longer = False
         # warm starts: the ORCA rollout, and the previous plan shifted by one step; the cheaper
         # feasible one starts the solve (in every mode: starting the real-time mode from the
         # shifted plan alone raised the collision frequency 5x, docs/planner.md)
@@ -341,14 +340,16 @@ class SICNavPlanner:
                                math.inf, 0.0)
         else:
             # the streak limit (a standing plan can be "no worse" call after call): this
-            # call refuses unconverged answers, or runs longer implicit iterations
+            # call runs longer implicit iterations, or refuses unconverged answers
             at_limit = 0 < cfg.unconverged_streak <= self._unconverged_streak
-            self._longer = at_limit and cfg.streak_iterations > 0
+            longer = at_limit and cfg.streak_iterations > 0 and not self._refuse_next
+            refuse = at_limit and not longer
+            max_iter = max(cfg.iterations, cfg.streak_iterations) if longer else None
 
             def usable(o: SolveOutcome) -> bool:
                 # an unconverged answer (accept_unconverged) must pass the planner's tests
                 # here, so that a rejected one still leaves the fallback solve its turn
-                if at_limit and not self._longer:
+                if refuse:
                     return False
                 if not o.objective <= start[2] + 1e-6 * (1.0 + abs(start[2])):
                     return False
@@ -357,7 +358,7 @@ class SICNavPlanner:
                     return o.certificate <= cfg.certify_tol
                 return True
 
-            out, realtime_stats = self._solve(nlp, p, start[1], deadline, usable)
+            out, realtime_stats = self._solve(nlp, p, start[1], deadline, usable, max_iter)
             if cfg.force == "timeout":
                 out.status, out.success, out.converged = "forced_timeout", False, False
         solve_time = time.perf_counter() - t_solve
@@ -390,16 +391,14 @@ class SICNavPlanner:
         if w_use is None:
             why = (f"{' and '.join(unclear)} plan would lose clearance" if unclear
                    else "no feasible plan")
+            self._streak(False, False)
             res = self._brake_result(o, out.status, turn)
             res.info.update(reason=why, late=late, budget_hit=budget_hit, unclear=unclear)
             res.iterations, res.solve_time_s = out.iterations, solve_time
             return res
         U, X, H = UXH
         unconverged = branch == "solver" and not out.is_converged
-        if cfg.streak_counts == "standing":
-            unconverged = unconverged and abs(float(U[0, 0])) < FROZEN_SPEED
-        self._unconverged_streak = (self._unconverged_streak + 1 if unconverged and not
-                                    self._longer else 0)
+        self._streak(unconverged, abs(float(U[0, 0])) < FROZEN_SPEED)
         preds = np.zeros((o.n_humans, key.horizon, 2))
         preds[list(scene.order)] = H[:, 1:]
         self._prev_controls, self._prev_key = U.copy(), key
@@ -420,9 +419,26 @@ class SICNavPlanner:
         )
         return res
 
+    def _streak(self, unconverged: bool, standing: bool) -> None:
+        """Count this call towards the streak limit (`PlannerConfig.unconverged_streak`): calls
+        answered by accepted unconverged answers in a row ("standing" ones only, with
+        ``streak_counts="standing"``); any other call ends the run. The call at the limit
+        (longer iterations) starts it again, unless its answer is still unconverged and
+        standing: then the next call refuses unconverged answers (IPOPT's branch solve), so a
+        standing plan cannot repeat forever."""
+        cfg = self.config
+        counted = unconverged and (standing or cfg.streak_counts == "any")
+        at_limit = 0 < cfg.unconverged_streak <= self._unconverged_streak
+        if at_limit and not self._refuse_next and cfg.streak_iterations > 0:
+            self._refuse_next = unconverged and standing
+            self._unconverged_streak = self._unconverged_streak if self._refuse_next else 0
+            return
+        self._refuse_next = False
+        self._unconverged_streak = self._unconverged_streak + 1 if counted else 0
+
     def _solve(self, nlp, p: np.ndarray, w0: np.ndarray, deadline: float | None,
-               usable: Callable[[SolveOutcome], bool] | None = None
-               ) -> tuple[SolveOutcome, dict]:
+               usable: Callable[[SolveOutcome], bool] | None = None,
+               implicit_iterations: int | None = None) -> tuple[SolveOutcome, dict]:
         """The configured solve order (see `PlannerConfig.solve_mode`) and the real-time
         iterations' stats when they ran ({} otherwise). Every solve gets the call's deadline
         (it stops there, `MPCCNLP`); none starts past it. An unconverged success
@@ -451,7 +467,7 @@ class SICNavPlanner:
                     out = SolveOutcome(w0, False, "deadline: not started", 0, math.inf,
                                        math.inf, math.inf, 0.0)
                 break
-            out = self._run(kind, nlp, p, w0, deadline)
+            out = self._run(kind, nlp, p, w0, deadline, implicit_iterations)
             if kind in ("realtime", "implicit"):
                 realtime_stats = out.stats or {}
             iters += out.iterations
@@ -462,15 +478,16 @@ class SICNavPlanner:
             out.success = False
         return out, realtime_stats
 
-    def _run(self, kind: str, nlp, p, w0, deadline) -> SolveOutcome:
+    def _run(self, kind: str, nlp, p, w0, deadline,
+             implicit_iterations: int | None = None) -> SolveOutcome:
         if kind == "mpcc":
             return nlp.solve(p, w0, deadline)
         if kind == "realtime":
             return nlp.solve_realtime(p, w0, self._realtime_options, deadline)
         if kind == "implicit":
             options = self._implicit_options
-            if self._longer:
-                options = replace(options, max_iter=self.config.streak_iterations)
+            if implicit_iterations is not None:
+                options = replace(options, max_iter=implicit_iterations)
             return nlp.solve_implicit(p, w0, options, deadline,
                                       self.config.accept_unconverged)
         return nlp.solve_active_set(p, w0, self.config.active_set_rounds, deadline)

@@ -75,7 +75,7 @@ def test_unconverged_implicit_answers_are_used_only_when_asked_and_feasible():
     those fall back to IPOPT's branch solve; with it (the default) the implicit answer is
     used, reported as not converged, feasible for the full MPCC and certified."""
     kept = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
-                        accept_unconverged=True)
+                        accept_unconverged=True, unconverged_streak=0)
     results, _ = planner_episode(kept, _env(), 0, 12)
     unconverged = [r for r in results if r.branch == "solver" and not r.converged]
     assert len(unconverged) >= 3
@@ -85,9 +85,9 @@ def test_unconverged_implicit_answers_are_used_only_when_asked_and_feasible():
         b, p, _ = r.info["instance"]
         assert b.nlp.evaluate(r.info["w"], p)[1] <= 1e-5
         assert r.objective <= r.warm_objective + 1e-6 * (1.0 + abs(r.warm_objective))
-    default = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
-                           accept_unconverged=False)
-    results, _ = planner_episode(default, _env(), 0, 12)
+    strict = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
+                          accept_unconverged=False)
+    results, _ = planner_episode(strict, _env(), 0, 12)
     for r in results:
         if r.branch == "solver" and r.status.startswith("implicit"):
             assert r.converged
@@ -176,9 +176,11 @@ def test_the_call_at_the_streak_limit_iterates_longer_when_asked():
     results, _ = planner_episode(planner, _env(), 1, 20)
     run, longer = 0, 0
     for r in results:
+        assert r.branch != "brake"  # (a brake would end the run)
         its = r.info["realtime_stats"].get("iterations", 0)
         if run >= 2:
-            assert 1 <= its <= 5, (its, r.status)
+            assert 1 <= its <= 5 and r.branch == "solver", (its, r.status)
+            assert r.status.startswith("implicit")  # no IPOPT
             longer += its > 1
             run = 0
         else:

@@ -250,7 +250,8 @@ def test_planner_works_without_gcc(monkeypatch, caplog):
     assert any("kernel compilation failed" in r.message for r in caplog.records)
     # the default (implicit) mode's derivatives and the MPCC's evaluation fell back too
     assert vm.last.status.startswith("implicit")
-    assert sum("kernel compilation failed" in r.message for r in caplog.records) >= 3
+    failed = {r.name for r in caplog.records if "kernel compilation failed" in r.message}
+    assert {"bilevel.kernels", "bilevel.mpcc"} <= failed, failed
     assert vm.last.branch == compiled.last.branch == "solver"
     np.testing.assert_allclose(vm.last.controls, compiled.last.controls, atol=1e-8)
 
