@@ -101,7 +101,9 @@ class MPCCSolver:
         polish_rounds: re-branching rounds of the polish (`ActiveSetOptions.rounds`) when
             `active_set` is not given.
         compile_kernels: compile the kernels' derivatives to C (gcc, cached under
-            `kernel_cache`); without, they are still assembled per kernel.
+            `kernel_cache`; without gcc CasADi's VM, with a warning); without, they are still
+            assembled per kernel. Also switches `mpcc`'s own evaluation to the compiled kernels
+            (`MPCC.compile_evaluation`).
         side_slacks: apply the `SideSlacks` reduction before the strategy.
         stop_rule: "converged" ends the homotopy at the first step the NLP solver converged on
             with canonical residual <= comp_tol; "acceptable" at the first step whose answer

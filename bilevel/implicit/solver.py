@@ -34,7 +34,8 @@ class ImplicitSolver(_ForwardPass, _Derivatives):
         mpcc: the problem's MPCC (`problem.to_mpcc()`), if already built: the results report
             its residuals at the completed point.
         compile_kernels: compile each kernel's Jacobian to C with gcc, as `build_nlp_solver`
-            does; without, CasADi's virtual machine evaluates it.
+            does (without gcc, or without this, CasADi's virtual machine evaluates it), and
+            switch the MPCC's evaluation to the compiled kernels (`MPCC.compile_evaluation`).
         kernel_cache: where compiled kernels are cached on disk (default: the user cache).
 
     Raises DeclarationError when a definition or lower level uses something declared after it

@@ -269,8 +269,8 @@ def test_active_set_mode_without_side_slacks_solves_the_penalty_mpcc():
 @pytest.mark.slow
 def test_twenty_validation_scenes_n5_without_freezing():
     """The planner-quality issue's slow test: SICNav-p on doorway validation scenes 0-19, N = 5,
-    reaches every goal and is frozen in at most 5 % of its steps (measured on scenes 0-29:
-    success 1.00, frozen 0.035; docs/planner_quality.md)."""
+    reaches every goal and is frozen in at most 5 % of its steps (measured on scenes 0-29 with
+    the then default real-time mode: success 1.00, frozen 0.035; docs/planner_quality.md)."""
     env = crowdnav.sim.CrowdNavEnv("doorway", humans=5, split="val")
     planner = make_planner("sicnav-p")
     metrics = []
