@@ -284,8 +284,11 @@ def sicnav_np(**changes) -> PlannerConfig:
 
 
 def mpc_cvmm(**changes) -> PlannerConfig:
-    """MPC-CVMM: the same MPC with constant-velocity predictions."""
-    return PlannerConfig(predictions="cvmm", **changes)
+    """MPC-CVMM: the same MPC with constant-velocity predictions. Solved by the real-time
+    mode: without lower levels its SQP converges on the smooth NLP in most calls and is as fast
+    as the implicit mode, whose 3 unconverged iterations cost this baseline 6.6 % navigation
+    time at N = 3 (50 doorway test scenes, docs/planner.md, session 7)."""
+    return PlannerConfig(**{"predictions": "cvmm", "solve_mode": "realtime", **changes})
 
 
 PAPER_CONFIGURATION = {

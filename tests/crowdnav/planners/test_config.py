@@ -79,3 +79,13 @@ def test_only_structure_fields_rebuild():
     assert built(carrot_speed=0.5, realtime_iterations=3) == 1
     assert built(r_w=0.2) == 2  # a model constant: a new symbolic problem
     assert built(max_iter=50) == 3  # an NLP build option
+
+
+def test_each_preset_solves_with_its_documented_mode():
+    """SICNav-p and -np default to the implicit mode, MPC-CVMM (no lower levels) to the
+    real-time mode; an explicit solve_mode wins over the preset's."""
+    assert make_planner("sicnav-p").config.solve_mode == "implicit"
+    assert make_planner("sicnav-np").config.solve_mode == "implicit"
+    assert make_planner("mpc-cvmm").config.solve_mode == "realtime"
+    assert make_planner("mpc-cvmm", solve_mode="implicit").config.solve_mode == "implicit"
+    assert make_planner("mpc-cvmm", configuration="paper").config.solve_mode == "realtime"
