@@ -16,10 +16,11 @@ FORCE = (None, "failure", "timeout")
 SOLVE_MODES = ("mpcc", "active_set", "realtime", "implicit")
 MISSING_PRIVILEGED = ("error", "estimate")
 STREAK_COUNTS = ("any", "standing")
-ITERATIONS = {"realtime": 8, "implicit": 3}
+ITERATIONS = {"realtime": 8, "implicit": 1}
 """Iterations per call of the real-time and implicit modes when ``realtime_iterations`` is None
-(docs/planner.md: 8 real-time iterations converge on their branch in most calls; 3 implicit
-iterations give a feasible, certified answer, and more rarely converge at N = 5, T = 8)."""
+(docs/planner.md, session 7: 8 real-time iterations converge on their branch in most calls;
+one implicit iteration per call, a real-time iteration in acados' sense, already meets the
+quality bar and is the fastest configuration that does)."""
 
 
 PARTS = ("model", "solver", "scene")
@@ -125,7 +126,7 @@ class PlannerConfig:
     realtime_iterations: int | None = _solver(None)
     """SQP iterations per call at most in the real-time mode (per re-branching round) and the
     implicit mode; None: the mode's default, `ITERATIONS` (8 real-time iterations, which
-    converge on their branch; 3 implicit ones, whose answers are accepted unconverged)."""
+    converge on their branch; 1 implicit one, whose answer is accepted unconverged)."""
     realtime_dual_tol: float = _solver(1e-4)
     """Scaled dual residual of a converged real-time answer (its primal residual must be within
     ``tol``): the level IPOPT accepts here as "acceptable" (``100 * tol``)."""
