@@ -149,8 +149,8 @@ class PlannerConfig:
     (IPOPT's branch solve only if it is rejected); the streak then starts again, unless that
     answer is still unconverged and standing: then the next call refuses unconverged answers.
     0: the call at the limit refuses them, so IPOPT's branch solve answers it (if
-    ``fallback_solve``; the p95 at N = 5, T = 8 is 4.5x that of the default, docs/planner.md,
-    session 7)."""
+    ``fallback_solve``; with 3 iterations at N = 5, T = 8: p95 1586 against 350 ms for 8,
+    docs/planner_benchmark_session7_streak.jsonl)."""
     streak_counts: str = _solver("any")
     """Which accepted unconverged answers ``unconverged_streak`` counts (`STREAK_COUNTS`):
     "any", or only "standing" ones, whose command's speed is below the frozen-robot speed of
