@@ -151,6 +151,10 @@ class PlannerConfig:
     0: the call at the limit refuses them, so IPOPT's branch solve answers it (if
     ``fallback_solve``; with 3 iterations at N = 5, T = 8: p95 1586 against 350 ms for 8,
     docs/planner_benchmark_session7_streak.jsonl)."""
+    retry_iterations: int = _solver(0)
+    """Implicit mode: when the first implicit answer is not usable (the planner's tests
+    reject it), run the implicit iterations once more from the same start, up to max(k,
+    ``iterations``), before IPOPT's branch solve; 0 (default): straight to IPOPT."""
     streak_counts: str = _solver("any")
     """Which accepted unconverged answers ``unconverged_streak`` counts (`STREAK_COUNTS`):
     "any", or only "standing" ones, whose command's speed is below the frozen-robot speed of
@@ -212,7 +216,8 @@ class PlannerConfig:
             if not (number(getattr(self, name)) and getattr(self, name) >= 0):
                 raise bad(name, "a finite number >= 0")
         for name, low in (("horizon", 1), ("max_iter", 1), ("active_set_rounds", 0),
-                          ("unconverged_streak", 0), ("streak_iterations", 0)):
+                          ("unconverged_streak", 0), ("streak_iterations", 0),
+                          ("retry_iterations", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise bad(name, f"an integer >= {low}")

@@ -453,6 +453,9 @@ class SICNavPlanner:
             tries = tries[:1]
         elif cfg.solve_mode in ("realtime", "implicit"):
             tries = tries[:2]  # the penalty MPCC only when there is no faster fallback
+        if cfg.solve_mode == "implicit" and cfg.retry_iterations > 0 and (
+                implicit_iterations is None):
+            tries.insert(1, "implicit_retry")  # longer implicit iterations before IPOPT
         if deadline is not None and not nlp.prepared:
             # the library builds some solvers on their first use (the real-time iterations'
             # QP, the exact branch NLP): build them here, in the call that builds the structure
@@ -468,7 +471,7 @@ class SICNavPlanner:
                                        math.inf, math.inf, 0.0)
                 break
             out = self._run(kind, nlp, p, w0, deadline, implicit_iterations)
-            if kind in ("realtime", "implicit"):
+            if kind in ("realtime", "implicit", "implicit_retry"):
                 realtime_stats = out.stats or {}
             iters += out.iterations
             out.iterations = iters
@@ -484,8 +487,10 @@ class SICNavPlanner:
             return nlp.solve(p, w0, deadline)
         if kind == "realtime":
             return nlp.solve_realtime(p, w0, self._realtime_options, deadline)
-        if kind == "implicit":
+        if kind in ("implicit", "implicit_retry"):
             options = self._implicit_options
+            if kind == "implicit_retry":
+                implicit_iterations = max(self.config.iterations, self.config.retry_iterations)
             if implicit_iterations is not None:
                 options = replace(options, max_iter=implicit_iterations)
             return nlp.solve_implicit(p, w0, options, deadline,
