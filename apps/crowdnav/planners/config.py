@@ -151,10 +151,12 @@ class PlannerConfig:
     0: the call at the limit refuses them, so IPOPT's branch solve answers it (if
     ``fallback_solve``; with 3 iterations at N = 5, T = 8: p95 1586 against 350 ms for 8,
     docs/planner_benchmark_session7_streak.jsonl)."""
-    retry_iterations: int = _solver(0)
+    retry_iterations: int = _solver(8)
     """Implicit mode: when the first implicit answer is not usable (the planner's tests
     reject it), run the implicit iterations once more from the same start, up to max(k,
-    ``iterations``), before IPOPT's branch solve; 0 (default): straight to IPOPT."""
+    ``iterations``) (default 8), before IPOPT's branch solve; 0: straight to IPOPT (at N = 5,
+    T = 8 IPOPT then answers 7 of 42 calls instead of 2, p95 406 against 149 ms,
+    docs/planner.md, session 7)."""
     streak_counts: str = _solver("any")
     """Which accepted unconverged answers ``unconverged_streak`` counts (`STREAK_COUNTS`):
     "any", or only "standing" ones, whose command's speed is below the frozen-robot speed of

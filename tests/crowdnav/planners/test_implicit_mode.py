@@ -86,7 +86,7 @@ def test_unconverged_implicit_answers_are_used_only_when_asked_and_feasible():
         assert b.nlp.evaluate(r.info["w"], p)[1] <= 1e-5
         assert r.objective <= r.warm_objective + 1e-6 * (1.0 + abs(r.warm_objective))
     strict = make_planner("sicnav-p", solve_mode="implicit", realtime_iterations=1,
-                          accept_unconverged=False)
+                          accept_unconverged=False, retry_iterations=0)
     results, _ = planner_episode(strict, _env(), 0, 12)
     for r in results:
         if r.branch == "solver" and r.status.startswith("implicit"):
@@ -141,7 +141,8 @@ def test_a_rejected_unconverged_answer_leaves_the_fallback_solve_its_turn():
             self.calls.append("active_set")
             return SolveOutcome(w0, True, "Solve_Succeeded", 9, 0.5, 0.0, 0.0, 0.0)
 
-    planner = make_planner("sicnav-p", solve_mode="implicit", accept_unconverged=True)
+    planner = make_planner("sicnav-p", solve_mode="implicit", accept_unconverged=True,
+                           retry_iterations=0)
     w0 = np.zeros(3)
     for ok, answer in ((True, "implicit"), (False, "active_set")):
         nlp = Stub()
@@ -189,3 +190,42 @@ def test_the_call_at_the_streak_limit_iterates_longer_when_asked():
     assert longer >= 1
     with pytest.raises(ValueError, match="streak_iterations"):
         make_planner("sicnav-p", streak_iterations=-1)
+
+
+def test_a_rejected_implicit_answer_is_retried_with_more_iterations_before_ipopt():
+    """``retry_iterations``: `_solve` on a stub NLP. A rejected first implicit answer (one
+    iteration) is followed by longer implicit iterations from the same start; IPOPT's branch
+    solve runs only when that answer is rejected too; with 0 it runs at once."""
+    from crowdnav.planners.solver import SolveOutcome
+
+    class Stub:
+        has_active_set_solve, prepared = True, True
+
+        def __init__(self):
+            self.calls = []
+
+        def solve_implicit(self, p, w0, options, deadline, accept):
+            self.calls.append(("implicit", options.max_iter))
+            return SolveOutcome(w0, True, "max_iter", options.max_iter, 1.0, 0.0, 0.0, 0.0,
+                                converged=False)
+
+        def solve_active_set(self, p, w0, rounds, deadline):
+            self.calls.append(("active_set", rounds))
+            return SolveOutcome(w0, True, "Solve_Succeeded", 9, 0.5, 0.0, 0.0, 0.0)
+
+    w0 = np.zeros(3)
+    for retry, accept_second, calls, answer in (
+            (5, True, [("implicit", 1), ("implicit", 5)], "implicit_retry"),
+            (5, False, [("implicit", 1), ("implicit", 5), ("active_set", 2)], "active_set"),
+            (0, True, [("implicit", 1), ("active_set", 2)], "active_set")):
+        planner = make_planner("sicnav-p", realtime_iterations=1, retry_iterations=retry)
+        nlp = Stub()
+        seen = []
+
+        def usable(o, seen=seen, accept_second=accept_second):
+            seen.append(o.status)
+            return accept_second and len(seen) == 2
+
+        out, stats = planner._solve(nlp, np.zeros(1), w0, None, usable)
+        assert nlp.calls == calls
+        assert out.success and out.status.startswith(answer), out.status
