@@ -319,6 +319,45 @@ def _group_by_function(kernels: list[KernelRows]) -> list[list[KernelRows]]:
     return list(groups.values())
 
 
+@dataclass
+class _KernelGroup:
+    """The kernel blocks of one function, stacked: their rows and outputs, the selection of
+    their arguments, the MX argument matrix A (n_a x m) at (X, P), and the kernel's
+    derivative functions (`_kernel_derivatives`) with their cache tag."""
+
+    rows: np.ndarray
+    outs: np.ndarray
+    m: int
+    n_a: int
+    n_o: int
+    var: np.ndarray
+    coef: np.ndarray
+    A: ca.MX
+    d: _Compiled
+    tag: str
+
+
+def _kernel_groups(kernels: list[KernelRows], x: ca.SX, p: ca.SX, X: ca.MX, P: ca.MX
+                   ) -> list[_KernelGroup]:
+    out = []
+    for group in _group_by_function(kernels):
+        fun, label, n_a = group[0].fun, group[0].name, group[0].n_a
+        arguments = ca.horzcat(*[kb.arguments for kb in group])
+        m = int(arguments.size2())
+        # column-major: entry e of instance k at k n_a + e
+        var, coef, const = _selection(ca.vec(arguments), x, p, label)
+        sel = np.flatnonzero(var >= 0)
+        S = _sparse(sel, var[sel], coef[sel], (n_a * m, int(x.numel())))
+        tag = kernel_tag(fun)
+        out.append(_KernelGroup(
+            rows=np.concatenate([kb.rows for kb in group]),
+            outs=np.concatenate([kb.outputs for kb in group]), m=m, n_a=n_a,
+            n_o=group[0].n_o, var=var, coef=coef,
+            A=ca.reshape(ca.mtimes(S, X) + const(P), n_a, m),
+            d=_kernel_derivatives(fun, tag), tag=tag))
+    return out
+
+
 def kernel_evaluation(x: ca.SX, p: ca.SX, outputs: list[ca.SX], g: ca.SX,
                       kernels: list[KernelRows], compile: bool = False,
                       cache_dir: Path | None = None, name: str = "nlp") -> ca.Function:
@@ -338,24 +377,13 @@ def kernel_evaluation(x: ca.SX, p: ca.SX, outputs: list[ca.SX], g: ca.SX,
     X, P = ca.MX.sym("x", n_x), ca.MX.sym("p", int(p.numel()))
     G_rest, *outs_mx = flat(X, P)
     g_mx = ca.mtimes(_sparse(rest, np.arange(rest.size), 1.0, (n_g, rest.size)), G_rest)
-    for group in _group_by_function(kernels):
-        fun, label = group[0].fun, group[0].name
-        rows = np.concatenate([kb.rows for kb in group])
-        outs = np.concatenate([kb.outputs for kb in group])
-        arguments = ca.horzcat(*[kb.arguments for kb in group])
-        m, n_a = int(arguments.size2()), group[0].n_a
-        var, coef, const = _selection(ca.vec(arguments), x, p, label)
-        tag = kernel_tag(fun)
-        d = _kernel_derivatives(fun, tag)
-        value = d.value
+    for kg in _kernel_groups(kernels, x, p, X, P):
+        value = kg.d.value
         if compile:  # the library structured_derivatives compiles (one cache entry)
-            value = compile_functions([d.value, d.jac, d.hess], tag, cache_dir,
+            value = compile_functions([kg.d.value, kg.d.jac, kg.d.hess], kg.tag, cache_dir,
                                       with_jacobians=1)[0]
-        sel = np.flatnonzero(var >= 0)
-        S = _sparse(sel, var[sel], coef[sel], (n_a * m, n_x))
-        A = ca.reshape(ca.mtimes(S, X) + const(P), n_a, m)
-        E_k = _sparse(rows, np.arange(rows.size), 1.0, (n_g, rows.size))
-        g_mx += ca.mtimes(E_k, X[outs.tolist()] - ca.vec(value.map(m)(A)))
+        E_k = _sparse(kg.rows, np.arange(kg.rows.size), 1.0, (n_g, kg.rows.size))
+        g_mx += ca.mtimes(E_k, X[kg.outs.tolist()] - ca.vec(value.map(kg.m)(kg.A)))
     return ca.Function(casadi_name(name, "eval_kernels"), [X, P], [ca.densify(g_mx), *outs_mx])
 
 
@@ -391,24 +419,14 @@ def structured_derivatives(x: ca.SX, p: ca.SX, f: ca.SX, g: ca.SX, kernels: list
     J_mx = ca.mtimes(E_rest, J_rest)
     H_mx = hess_rest(X, P, LF, LG)
     for group in _group_by_function(kernels):
-        fun, label = group[0].fun, group[0].name
-        check_kernel_function(fun, label)
-        n_a, n_o = group[0].n_a, group[0].n_o
-        rows = np.concatenate([kb.rows for kb in group])
-        outs = np.concatenate([kb.outputs for kb in group])
-        arguments = ca.horzcat(*[kb.arguments for kb in group])
-        m = int(arguments.size2())
-        args = ca.vec(arguments)  # column-major: entry e of instance k at k n_a + e
-        var, coef, const = _selection(args, x, p, label)
-        tag = kernel_tag(fun)
-        d = _kernel_derivatives(fun, tag)
+        check_kernel_function(group[0].fun, group[0].name)
+    for kg in _kernel_groups(kernels, x, p, X, P):
+        rows, outs, m, n_a, n_o, var, coef, A, d = (kg.rows, kg.outs, kg.m, kg.n_a, kg.n_o,
+                                                    kg.var, kg.coef, kg.A, kg.d)
         fns = [d.value, d.jac, d.hess]
         if compile:
-            fns = compiled_or_vm(fns, tag, cache_dir, with_jacobians=1)
+            fns = compiled_or_vm(fns, kg.tag, cache_dir, with_jacobians=1)
         val_f, jac_f, hess_f = (fn.map(m) for fn in fns)
-        sel = np.flatnonzero(var >= 0)
-        S = _sparse(sel, var[sel], coef[sel], (n_a * m, n_x))
-        A = ca.reshape(ca.mtimes(S, X) + const(P), n_a, m)
         # rows z - fun(a)
         E_k = _sparse(rows, np.arange(n_o * m), 1.0, (n_g, n_o * m))
         g_mx += ca.mtimes(E_k, X[outs.tolist()] - ca.vec(val_f(A)))

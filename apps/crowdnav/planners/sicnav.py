@@ -341,7 +341,7 @@ class SICNavPlanner:
         else:
             # the streak limit (a standing plan can be "no worse" call after call): this
             # call runs longer implicit iterations, or refuses unconverged answers
-            at_limit = 0 < cfg.unconverged_streak <= self._unconverged_streak
+            at_limit = self._at_streak_limit()
             longer = at_limit and cfg.streak_iterations > 0 and not self._refuse_next
             refuse = at_limit and not longer
             max_iter = max(cfg.iterations, cfg.streak_iterations) if longer else None
@@ -419,6 +419,9 @@ class SICNavPlanner:
         )
         return res
 
+    def _at_streak_limit(self) -> bool:
+        return 0 < self.config.unconverged_streak <= self._unconverged_streak
+
     def _streak(self, unconverged: bool, standing: bool) -> None:
         """Count this call towards the streak limit (`PlannerConfig.unconverged_streak`): calls
         answered by accepted unconverged answers in a row ("standing" ones only, with
@@ -428,8 +431,7 @@ class SICNavPlanner:
         standing plan cannot repeat forever."""
         cfg = self.config
         counted = unconverged and (standing or cfg.streak_counts == "any")
-        at_limit = 0 < cfg.unconverged_streak <= self._unconverged_streak
-        if at_limit and not self._refuse_next and cfg.streak_iterations > 0:
+        if self._at_streak_limit() and not self._refuse_next and cfg.streak_iterations > 0:
             self._refuse_next = unconverged and standing
             self._unconverged_streak = self._unconverged_streak if self._refuse_next else 0
             return
