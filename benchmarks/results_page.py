@@ -20,6 +20,8 @@ def _f(x, digits=2):
 
 
 def side_by_side(summaries: list[dict]) -> str:
+    """One Markdown table per (family, split, simulator); the paper's numbers beside ours where
+    the paper has them (the doorway test split), our columns alone elsewhere."""
     from crowdnav.experiments.paper_results import PAPER_TABLES
     from crowdnav.experiments.tables import POLICY_LABELS, SIM_LABELS
 
@@ -28,27 +30,69 @@ def side_by_side(summaries: list[dict]) -> str:
     for s in summaries:
         blocks.setdefault((s["family"], s["split"], s["sim"]), []).append(s)
     for (family, split, sim), rows in blocks.items():
-        lines += [f"### {family} {split}, {SIM_LABELS.get(sim, sim)}", "",
-                  "| N | Approach | Episodes | Success (ours / paper) | Nav time s (ours, over"
-                  " successes / ours, all episodes / paper)"
-                  " | Collision freq. (ours / paper) | Frozen freq. (ours / paper) | Collision,"
-                  " frozen: episode means | Decision ms median / p95 | Errors |",
+        with_paper = (family, split) == ("doorway", "test")
+        paper_col = " / paper" if with_paper else ""
+        lines += [f"### {family} {split}, {SIM_LABELS.get(sim, sim)}"
+                  + ("" if with_paper else " (not in the paper)"), "",
+                  f"| N | Approach | Episodes | Success (ours{paper_col}) | Nav time s (ours, over"
+                  f" successes / ours, all episodes{paper_col})"
+                  f" | Collision freq. (ours{paper_col}) | Frozen freq. (ours{paper_col}) |"
+                  " Collision, frozen: episode means | Decision ms median / p95 | Errors |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
         for s in rows:
-            paper = (PAPER_TABLES.get((sim, s["humans"], s["policy"]))
-                     if (family, split) == ("doorway", "test") else None)
-            p = paper or (None,) * 4
+            p = (PAPER_TABLES.get((sim, s["humans"], s["policy"])) if with_paper else None)
+            p = p or (None,) * 4
+
+            def pair(ours, theirs, with_paper=with_paper):
+                return f"{ours} / {_f(theirs)}" if with_paper else ours
+
             lines.append(
                 f"| {s['humans']} | {POLICY_LABELS.get(s['policy'], s['policy'])} | "
-                f"{s['episodes']} | {_f(s['success_rate'])} / {_f(p[0])} | "
-                f"{_f(s['nav_time'])} / {_f(s.get('nav_time_all'))} / {_f(p[1])} | "
-                f"{_f(s['collision_freq'], 3)} / "
-                f"{_f(p[2])} | {_f(s['frozen_freq'], 3)} / {_f(p[3])} | "
+                f"{s['episodes']} | {pair(_f(s['success_rate']), p[0])} | "
+                f"{pair(_f(s['nav_time']) + ' / ' + _f(s.get('nav_time_all')), p[1])} | "
+                f"{pair(_f(s['collision_freq'], 3), p[2])} | "
+                f"{pair(_f(s['frozen_freq'], 3), p[3])} | "
                 f"{_f(s['collision_freq_mean'], 3)}, {_f(s['frozen_freq_mean'], 3)} | "
                 f"{_f(s['decision_ms_p50'], 1)} / {_f(s['decision_ms_p95'], 1)} | "
                 f"{s['errors']} |")
         lines.append("")
     return "\n".join(lines)
+
+
+#: A pause between two stored episodes longer than this is an interruption (a session break,
+#: a run paused for timing), not run time.
+GAP_S = 600.0
+
+
+def wall_time(rows: list[dict]) -> str:
+    """Where the run's time went: per family, the elapsed time from the first to the last stored
+    episode with and without interruptions (gaps over GAP_S), and per policy the summed and mean
+    episode wall time (the cost of each policy on this machine)."""
+    from crowdnav.experiments.tables import POLICY_LABELS
+
+    lines = ["| Family | Policy | Episodes | Summed episode time h | Mean s per episode |",
+             "|---|---|---|---|---|"]
+    families: dict[str, list[dict]] = {}
+    for r in rows:
+        families.setdefault(r["family"], []).append(r)
+    notes = []
+    for family, frows in families.items():
+        stamps = sorted(datetime.fromisoformat(r["finished_at"])
+                        for r in frows if r["finished_at"])
+        gaps = [(b - a).total_seconds() for a, b in zip(stamps[:-1], stamps[1:], strict=True)]
+        if stamps:
+            notes.append(
+                f"{family}: {len(frows)} episodes, {stamps[0]:%Y-%m-%d %H:%M} to "
+                f"{stamps[-1]:%Y-%m-%d %H:%M} UTC, {sum(gaps) / 3600:.2f} h elapsed, "
+                f"{sum(g for g in gaps if g <= GAP_S) / 3600:.2f} h without the "
+                f"{sum(g > GAP_S for g in gaps)} interruptions over {GAP_S / 60:.0f} min")
+        policies: dict[str, list[float]] = {}
+        for r in frows:
+            policies.setdefault(r["policy"], []).append(r["wall_s"] or 0.0)
+        for policy, walls in policies.items():
+            lines.append(f"| {family} | {POLICY_LABELS.get(policy, policy)} | {len(walls)} | "
+                         f"{sum(walls) / 3600:.2f} | {sum(walls) / len(walls):.2f} |")
+    return "\n".join(["Elapsed: " + "; ".join(notes) + ".", ""] + lines + [""])
 
 
 def main(argv=None) -> int:
@@ -80,11 +124,6 @@ def main(argv=None) -> int:
         rows = list(db.rows(config_hash=digest))
     ok = [r for r in rows if r["status"] == "ok"]
     wall = sum(r["wall_s"] or 0.0 for r in rows)
-    stamps = sorted(r["finished_at"] for r in rows if r["finished_at"])
-    span = 0.0
-    if stamps:
-        span = (datetime.fromisoformat(stamps[-1])
-                - datetime.fromisoformat(stamps[0])).total_seconds()
     limit = float(config["sim_config"]["time_limit"])
     summaries = summary_rows(rows, limit)
     files = box_plots(rows, plots, limit) + decision_time_plot(rows, plots)
@@ -93,10 +132,9 @@ def main(argv=None) -> int:
     if args.intro:
         parts += [Path(args.intro).read_text().rstrip(), ""]
     parts += [f"Store: {len(rows)} episodes ({len(rows) - len(ok)} errors), configuration "
-              f"`{digest}`, package version {config['version']}. Summed episode wall time "
-              f"{wall / 3600:.2f} h; from the first to the last stored episode "
-              f"{span / 3600:.2f} h ({stamps[0] if stamps else '-'} to "
-              f"{stamps[-1] if stamps else '-'} UTC, pauses included).", ""]
+              f"`{digest}`, package version {config['version']}, summed episode wall time "
+              f"{wall / 3600:.2f} h.", "",
+              "## Wall time", "", wall_time(rows)]
     if args.commands:
         parts += ["## Commands", "", "```bash", Path(args.commands).read_text().rstrip(), "```",
                   ""]

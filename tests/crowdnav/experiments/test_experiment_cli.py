@@ -64,10 +64,19 @@ def test_results_page_is_written_from_a_store(tmp_path):
 
     store = tmp_path / "r.sqlite"
     run_benchmark(BenchmarkSpec(policies=("dwa",), episodes=2), store, executor="serial")
+    run_benchmark(BenchmarkSpec(policies=("dwa",), episodes=1, family="doorway-headon"), store,
+                  executor="serial")
     page = runpy.run_path("benchmarks/results_page.py")
     out = tmp_path / "results.md"
     assert page["main"](["--store", str(store), "--out", str(out)]) == 0
     text = out.read_text()
     assert "| 3 | DWA | 2 |" in text and "/ 0.57 |" in text  # ours next to the paper's
+    # a family the paper has no numbers for: our columns alone, said in the heading
+    headon = text[text.index("### doorway-headon test"):].split("\n\n")[:2]
+    assert "(not in the paper)" in headon[0] and "paper" not in headon[1], headon
+    assert "| 3 | DWA | 1 |" in headon[1] and "/ -" not in headon[1], headon
+    # the wall time per family and policy, each episode counted once
+    assert "| doorway | DWA | 2 |" in text and "| doorway-headon | DWA | 1 |" in text
+    assert "doorway: 2 episodes" in text and "doorway-headon: 1 episodes" in text
     assert "Shapiro-Wilk" in text
     assert (tmp_path / "results" / "boxplots_doorway_test_orca.png").is_file()
