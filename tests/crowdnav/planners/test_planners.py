@@ -110,13 +110,15 @@ def test_forced_failures_brake_safely_and_episode_continues(force):
     _check_limits(results)
 
 
-def test_tiny_time_budget_stops_ipopt_and_falls_back():
+def test_tiny_time_budget_starts_no_solve_and_falls_back():
+    """A budget the warm start alone uses up: no solve starts past the deadline (IPOPT cut short
+    mid-solve is test_safety.py's), and every call still answers within the limits."""
     env = _env()
     planner = make_planner("sicnav-p", time_budget=1e-3)
     results, _ = planner_episode(planner, env, 0, 4)
     assert len(results) == 4
     assert all(r.branch in ("warm_start", "shifted", "brake") for r in results)
-    assert all("Solve_Succeeded" not in r.status for r in results)  # IPOPT was cut short
+    assert all(r.status == "deadline: not started" for r in results), [r.status for r in results]
     _check_limits(results)
 
 
