@@ -64,7 +64,9 @@ nav:
       - Baselines: baselines.md
   - Simulator: simulator.md
   - Benchmark runner: benchmark.md
-  - Results: results.md
+  - Results:
+      - The reproduction: results.md
+      - "Earlier study: real-time mode": results-realtime.md
   - Prediction (ETH/UCY): prediction.md
   - Design notes: design-notes.md
   - API reference:

@@ -37,7 +37,8 @@ def side_by_side(summaries: list[dict]) -> str:
                   f"| N | Approach | Episodes | Success (ours{paper_col}) | Nav time s (ours, over"
                   f" successes / ours, all episodes{paper_col})"
                   f" | Collision freq. (ours{paper_col}) | Frozen freq. (ours{paper_col}) |"
-                  " Collision, frozen: episode means | Decision ms median / p95 | Errors |",
+                  " Collision, frozen: episode means |"
+                  " Decision ms: median of the episodes' median / p95 | Errors |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
         for s in rows:
             p = (PAPER_TABLES.get((sim, s["humans"], s["policy"])) if with_paper else None)
@@ -57,6 +58,10 @@ def side_by_side(summaries: list[dict]) -> str:
                 f"{s['errors']} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds / 3600:.2f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
 
 
 #: A pause between two stored episodes longer than this is an interruption (a session break,
@@ -83,8 +88,8 @@ def wall_time(rows: list[dict]) -> str:
         if stamps:
             notes.append(
                 f"{family}: {len(frows)} episodes, {stamps[0]:%Y-%m-%d %H:%M} to "
-                f"{stamps[-1]:%Y-%m-%d %H:%M} UTC, {sum(gaps) / 3600:.2f} h elapsed, "
-                f"{sum(g for g in gaps if g <= GAP_S) / 3600:.2f} h without the "
+                f"{stamps[-1]:%Y-%m-%d %H:%M} UTC, {_duration(sum(gaps))} elapsed, "
+                f"{_duration(sum(g for g in gaps if g <= GAP_S))} without the "
                 f"{sum(g > GAP_S for g in gaps)} interruptions over {GAP_S / 60:.0f} min")
         policies: dict[str, list[float]] = {}
         for r in frows:
@@ -102,6 +107,8 @@ def main(argv=None) -> int:
     ap.add_argument("--plots", default=None, help="folder for the plots (default: next to --out)")
     ap.add_argument("--commands", default=None, help="a file with the exact commands run")
     ap.add_argument("--intro", default=None, help="a Markdown file placed after the title")
+    ap.add_argument("--title", default="Results: the paper's simulation study, reproduced",
+                    help="the page's title (default: %(default)s)")
     ap.add_argument("--rows-csv", default=None,
                     help="also write every stored row without its record, gzipped CSV "
                          "(enough to recompute the tables and tests; the records stay in the "
@@ -128,12 +135,12 @@ def main(argv=None) -> int:
     summaries = summary_rows(rows, limit)
     files = box_plots(rows, plots, limit) + decision_time_plot(rows, plots)
     pngs = [Path(f) for f in files if f.endswith(".png")]
-    parts = ["# Results: the paper's simulation study, reproduced", ""]
+    parts = [f"# {args.title}", ""]
     if args.intro:
         parts += [Path(args.intro).read_text().rstrip(), ""]
     parts += [f"Store: {len(rows)} episodes ({len(rows) - len(ok)} errors), configuration "
               f"`{digest}`, package version {config['version']}, summed episode wall time "
-              f"{wall / 3600:.2f} h.", "",
+              f"{_duration(wall)}.", "",
               "## Wall time", "", wall_time(rows)]
     if args.commands:
         parts += ["## Commands", "", "```bash", Path(args.commands).read_text().rstrip(), "```",

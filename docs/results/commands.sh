@@ -1,13 +1,13 @@
-# the doorway family (the exact commands run, on 2 workers, resumable: rerun to continue)
-crowdnav benchmark --policies sicnav-p,sicnav-np,mpc-cvmm,orca,dwa --sim orca,sfm --humans 3,5 \
-    --family doorway --split test --episodes 500 --store results.sqlite --workers 2
-crowdnav benchmark --policies sarl,rgl --sim orca,sfm --humans 3,5 \
-    --family doorway --split test --episodes 500 --store results.sqlite --workers 2
-# the paper's DWA on package version >= 0.2.0 (whose default DWA is the free-distance rule):
-#   add --policy-options '{"dwa": {"dist_measure": "centre"}}' (a new store: another configuration)
+# the exact commands run (2 workers; resumable: rerun a command to continue). The DWA option
+# selects the paper's rule (the default DWA is the free-distance rule, docs/baselines.md); every
+# run of a study gives the same options, also to policies it does not run.
+crowdnav benchmark --policies sicnav-p,sicnav-np,mpc-cvmm,orca,dwa,sarl,rgl \
+    --sim orca,sfm --humans 3,5 --family doorway --split test --episodes 500 \
+    --store results.sqlite --workers 2 --policy-options '{"dwa": {"dist_measure": "centre"}}'
 # the head-on family (ours; not in the paper)
-crowdnav benchmark --policies sicnav-p,sicnav-np,mpc-cvmm --sim orca,sfm --humans 3,5 \
-    --family doorway-headon --split test --episodes 500 --store results.sqlite --workers 2
+crowdnav benchmark --policies sicnav-p,sicnav-np,mpc-cvmm \
+    --sim orca,sfm --humans 3,5 --family doorway-headon --split test --episodes 500 \
+    --store results.sqlite --workers 2 --policy-options '{"dwa": {"dist_measure": "centre"}}'
 # this page
 python benchmarks/results_page.py --store results.sqlite --out docs/results.md \
     --plots docs/results --rows-csv docs/results/rows.csv.gz \

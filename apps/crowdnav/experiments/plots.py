@@ -59,8 +59,9 @@ def box_plots(rows: Iterable[Mapping[str, Any]], out_dir: str | Path,
 
 
 def decision_time_plot(rows: Iterable[Mapping[str, Any]], out_dir: str | Path) -> list[str]:
-    """Median (line) and 95th percentile (dashed) over episodes of each episode's decision
-    time percentile, against N, one line per policy; log scale."""
+    """Against N, one line per policy, every family and simulator of the rows together: the
+    median over episodes of each episode's median decision time (solid) and the 95th percentile
+    over episodes of each episode's p95 (dashed, the slow tail); log scale."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     by: dict[str, dict[int, list[tuple[float, float]]]] = {}
@@ -80,7 +81,8 @@ def decision_time_plot(rows: Iterable[Mapping[str, Any]], out_dir: str | Path) -
     ax.set_yscale("log")
     ax.set_xlabel("number of humans N")
     ax.set_ylabel("decision time per step (ms)")
-    ax.set_title("Decision time: median (solid), p95 (dashed)")
+    ax.set_title("Decision time over episodes: median of medians (solid),\n"
+                 "95th percentile of p95s (dashed)", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
