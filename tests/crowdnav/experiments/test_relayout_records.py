@@ -27,8 +27,12 @@ def _digest(record) -> str:
 def _check(policy: str, sim: str, scenarios=range(20)) -> None:
     env = CrowdNavEnv("doorway", humans=3, human_model=sim, split="test")
     if policy == "sicnav-p":
+        from crowdnav.planners import clear_built_structures
         from crowdnav.policies import make_policy
 
+        # the records were made in a fresh process: a structure reused from earlier tests can
+        # change the real-time mode's answers (an open defect, docs/design-notes.md)
+        clear_built_structures()
         agent = make_policy("sicnav-p", **RECORDED)
     else:
         agent = policy
