@@ -153,11 +153,14 @@ def main(argv=None) -> int:
     if args.rows_csv:
         import csv
         import gzip
+        import io
 
         from crowdnav.experiments.store import COLUMNS
 
         cols = [c for c in COLUMNS if c not in ("record", "error")]
-        with gzip.open(args.rows_csv, "wt", newline="") as fh:
+        # mtime 0: the same rows give the same bytes
+        with gzip.GzipFile(args.rows_csv, "wb", mtime=0) as raw, io.TextIOWrapper(
+                raw, newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
             writer.writeheader()
             writer.writerows(rows)

@@ -21,10 +21,16 @@ def _figure(**kw):
 
 
 def _save(fig, out: Path, stem: str) -> list[str]:
+    """PNG and SVG, byte-identical for the same figure (no date, fixed SVG ids), so that
+    regenerated plots change in version control only when the data do."""
+    from matplotlib import rc_context
+
     paths = []
     for ext in ("png", "svg"):
         path = out / f"{stem}.{ext}"
-        fig.savefig(path, dpi=130, bbox_inches="tight")
+        with rc_context({"svg.hashsalt": stem}):
+            fig.savefig(path, dpi=130, bbox_inches="tight", metadata={"Date": None}
+                        if ext == "svg" else None)
         paths.append(str(path))
     return paths
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,6 +106,11 @@ def test_plots_are_written(tmp_path):
     image = mpimg.imread(tmp_path / "boxplots_doorway_test_orca.png")
     assert image.shape[0] > 200 and len(np.unique(image.reshape(-1, image.shape[-1]),
                                                   axis=0)) > 10
+    # the same rows again give the same bytes (plots are kept in version control)
+    again = box_plots(rows, tmp_path / "again", 90.0) + decision_time_plot(rows,
+                                                                          tmp_path / "again")
+    for first, second in zip(files, again, strict=True):
+        assert Path(first).read_bytes() == Path(second).read_bytes(), first
 
 
 def test_settings_are_never_pooled():
