@@ -19,6 +19,14 @@ def _f(x, digits=2):
     return "-" if x is None else f"{x:.{digits}f}"
 
 
+def _with_paper(ours: str, theirs) -> str:
+    return f"{ours} / {_f(theirs)}"
+
+
+def _ours_only(ours: str, theirs) -> str:
+    return ours
+
+
 def side_by_side(summaries: list[dict]) -> str:
     """One Markdown table per (family, split, simulator); the paper's numbers beside ours where
     the paper has them (the doorway test split), our columns alone elsewhere."""
@@ -43,10 +51,7 @@ def side_by_side(summaries: list[dict]) -> str:
         for s in rows:
             p = (PAPER_TABLES.get((sim, s["humans"], s["policy"])) if with_paper else None)
             p = p or (None,) * 4
-
-            def pair(ours, theirs, with_paper=with_paper):
-                return f"{ours} / {_f(theirs)}" if with_paper else ours
-
+            pair = _with_paper if with_paper else _ours_only
             lines.append(
                 f"| {s['humans']} | {POLICY_LABELS.get(s['policy'], s['policy'])} | "
                 f"{s['episodes']} | {pair(_f(s['success_rate']), p[0])} | "

@@ -342,6 +342,7 @@ def _kernel_groups(kernels: list[KernelRows], x: ca.SX, p: ca.SX, X: ca.MX, P: c
     out = []
     for group in _group_by_function(kernels):
         fun, label, n_a = group[0].fun, group[0].name, group[0].n_a
+        check_kernel_function(fun, label)
         arguments = ca.horzcat(*[kb.arguments for kb in group])
         m = int(arguments.size2())
         # column-major: entry e of instance k at k n_a + e
@@ -418,8 +419,6 @@ def structured_derivatives(x: ca.SX, p: ca.SX, f: ca.SX, g: ca.SX, kernels: list
     g_mx = ca.mtimes(E_rest, G_rest)
     J_mx = ca.mtimes(E_rest, J_rest)
     H_mx = hess_rest(X, P, LF, LG)
-    for group in _group_by_function(kernels):
-        check_kernel_function(group[0].fun, group[0].name)
     for kg in _kernel_groups(kernels, x, p, X, P):
         rows, outs, m, n_a, n_o, var, coef, A, d = (kg.rows, kg.outs, kg.m, kg.n_a, kg.n_o,
                                                     kg.var, kg.coef, kg.A, kg.d)
